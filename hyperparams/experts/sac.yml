@@ -1,0 +1,20 @@
+# RL Zoo's SAC MuJoCo settings (rl_zoo3/hyperparams/sac.yml, `*-v4` entries: `mujoco-defaults`),
+# copied to the `-v5` ids that gymnasium 1.x ships. RL Zoo has no `-v5` entries and falls back to
+# `default` for them. Only the ids change; the values are the Zoo's.
+HalfCheetah-v5: &mujoco-defaults
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  learning_starts: 10000
+
+Ant-v5:
+  <<: *mujoco-defaults
+
+Hopper-v5:
+  <<: *mujoco-defaults
+
+Walker2d-v5:
+  <<: *mujoco-defaults
+
+Humanoid-v5:
+  <<: *mujoco-defaults
+  n_timesteps: !!float 2e6

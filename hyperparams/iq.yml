@@ -1,0 +1,140 @@
+# IQ-Learn (sb3_iq.IQLearn) hyperparameters in RL Zoo's format, read by
+#   python -m sb3_iq.zoo train --algo iq --env ENV_ID
+# when no --conf-file is given. Every key is an IQLearn argument or one of RL Zoo's own (n_timesteps, policy,
+# normalize, n_envs, env_wrapper, frame_stack, ...); any of them can be overridden from the command line,
+# e.g. -params expert_data:"'my_demos.npz'" n_expert_trajectories:5 expert_subsample:1
+#
+# - expert_data: the demonstrations. A relative path is looked up from the working directory, then from the
+#   repository root, so the shipped expert_data/<env_id>.npz files resolve from anywhere.
+# - n_expert_trajectories: how many whole trajectories of the file are used (chosen by the run's seed;
+#   null: all); expert_subsample: keep every k-th transition of each.
+# - online: False learns from the demonstrations alone; n_timesteps (and --eval-freq, --save-freq) then
+#   count gradient steps and the env is only used for evaluation.
+#
+# Starting values follow the paper's reported settings (Garg et al. 2021, Appendix D, and the authors'
+# configurations); they will be retuned by the benchmarks.
+
+# ---------------------------------------------------------------------------------------------------------
+# Discrete actions, offline: soft-Q learning, one demonstration, no target network, value term "expert".
+# ---------------------------------------------------------------------------------------------------------
+CartPole-v1: &discrete-offline
+  n_timesteps: !!float 2e4  # gradient steps
+  policy: 'MlpPolicy'
+  online: False
+  expert_data: expert_data/CartPole-v1.npz
+  n_expert_trajectories: 1
+  expert_subsample: 20
+  learning_rate: !!float 1e-4
+  batch_size: 32
+  ent_coef: 0.01
+  policy_kwargs: "dict(net_arch=[64, 64])"
+
+Acrobot-v1:
+  <<: *discrete-offline
+  n_timesteps: !!float 5e4
+  expert_data: expert_data/Acrobot-v1.npz
+  expert_subsample: 5
+
+LunarLander-v3:
+  <<: *discrete-offline
+  n_timesteps: !!float 1e5  # the authors train 1e6 steps
+  expert_data: expert_data/LunarLander-v3.npz
+  expert_subsample: 5
+
+# ---------------------------------------------------------------------------------------------------------
+# Discrete actions, online: soft-Q learning with the agent's own transitions (value term "mixture", chi^2
+# on expert and agent samples, hard target copies every 4 updates: IQLearn's online defaults).
+# ---------------------------------------------------------------------------------------------------------
+MountainCar-v0:
+  n_timesteps: !!float 1e5
+  policy: 'MlpPolicy'
+  online: True
+  expert_data: expert_data/MountainCar-v0.npz
+  n_expert_trajectories: 1
+  expert_subsample: 1
+  learning_rate: !!float 1e-4
+  batch_size: 32
+  ent_coef: 0.01
+  buffer_size: 50000
+  learning_starts: 1000
+  policy_kwargs: "dict(net_arch=[64, 64])"
+
+# ---------------------------------------------------------------------------------------------------------
+# Continuous actions, online: SAC-style actor-critic, one critic with a soft-updated target.
+# ---------------------------------------------------------------------------------------------------------
+Pendulum-v1:
+  n_timesteps: !!float 2e4
+  policy: 'MlpPolicy'
+  online: True
+  expert_data: expert_data/Pendulum-v1.npz
+  n_expert_trajectories: 3
+  expert_subsample: 1
+  learning_rate: !!float 3e-4
+  actor_learning_rate: !!float 3e-5
+  batch_size: 256
+  ent_coef: 0.01
+  tau: 0.005
+  learning_starts: 1000
+  policy_kwargs: "dict(net_arch=[256, 256])"
+
+# MuJoCo: one demonstration, 5e5 env steps. value_term "v0" (the demonstrations' initial states) for
+# Hopper, Walker2d and Humanoid, "mixture" for HalfCheetah and Ant.
+Hopper-v5: &mujoco
+  n_timesteps: !!float 5e5
+  policy: 'MlpPolicy'
+  online: True
+  expert_data: expert_data/Hopper-v5.npz
+  n_expert_trajectories: 1
+  expert_subsample: 1
+  learning_rate: !!float 3e-4
+  actor_learning_rate: !!float 3e-5
+  batch_size: 256
+  ent_coef: 0.01
+  tau: 0.005
+  value_term: v0
+  learning_starts: 10000  # RL Zoo's SAC warm-up on MuJoCo
+  policy_kwargs: "dict(net_arch=[256, 256])"
+
+Walker2d-v5:
+  <<: *mujoco
+  expert_data: expert_data/Walker2d-v5.npz
+
+Humanoid-v5:
+  <<: *mujoco
+  expert_data: expert_data/Humanoid-v5.npz
+  ent_coef: 0.3
+
+HalfCheetah-v5:
+  <<: *mujoco
+  expert_data: expert_data/HalfCheetah-v5.npz
+  value_term: mixture
+
+Ant-v5:
+  <<: *mujoco
+  expert_data: expert_data/Ant-v5.npz
+  ent_coef: !!float 1e-3
+  value_term: mixture
+
+# ---------------------------------------------------------------------------------------------------------
+# Atari (the *NoFrameskip-v4 ids): RL Zoo's Atari preprocessing and 4 stacked frames, as the Zoo's
+# dqn.yml, online soft-Q on the Nature-DQN CNN (the authors' Pong settings). No Atari demonstrations are
+# shipped: record some (python -m sb3_iq.zoo record-expert ...) from an agent trained with the same
+# preprocessing and pass them with -params expert_data:"'expert_data/PongNoFrameskip-v4.npz'".
+# ---------------------------------------------------------------------------------------------------------
+atari:
+  env_wrapper:
+    - stable_baselines3.common.atari_wrappers.AtariWrapper
+  frame_stack: 4
+  policy: 'CnnPolicy'
+  n_timesteps: !!float 1e6
+  online: True
+  expert_data: expert_data/atari.npz  # user-provided: not shipped
+  n_expert_trajectories: null  # all of them (the authors used 20 on Pong)
+  expert_subsample: 1
+  learning_rate: !!float 1e-4
+  batch_size: 64
+  ent_coef: 0.01
+  buffer_size: 100000
+  learning_starts: 5000
+  target_update_interval: 1000
+  optimize_memory_usage: False

@@ -1,0 +1,7 @@
+"""sb3-iq: IQ-Learn (Inverse soft-Q Learning for Imitation) for Stable-Baselines3."""
+
+from sb3_iq.data import ExpertData
+from sb3_iq.iq import IQLearn, IQLearnSAC, IQLearnSoftQ
+from sb3_iq.version import __version__
+
+__all__ = ["ExpertData", "IQLearn", "IQLearnSAC", "IQLearnSoftQ", "__version__"]

@@ -1,0 +1,105 @@
+"""The expert demonstrations as an SB3 replay buffer, sampled beside the agent's own buffer.
+
+Expert data is injected through a buffer of its own rather than by changing the training loop
+(as the ``imitation`` library does): the buffer is an ordinary SB3 ``ReplayBuffer`` (or
+``DictReplayBuffer``) filled once, so that ``sample(batch_size, env=vec_normalize)`` normalises the
+stored *raw* observations with the current ``VecNormalize`` statistics exactly as it does for the
+agent's transitions.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
+from stable_baselines3.common.preprocessing import get_action_dim
+from stable_baselines3.common.vec_env import VecNormalize
+
+from sb3_iq.data import ExpertData
+
+
+def _scaled_actions(acts: np.ndarray, action_space: spaces.Space) -> np.ndarray:
+    """Expert actions as SB3 stores the agent's: Box actions rescaled from [low, high] to [-1, 1]."""
+    if isinstance(action_space, spaces.Box):
+        low, high = action_space.low, action_space.high
+        return 2.0 * ((acts.astype(np.float32) - low) / (high - low)) - 1.0
+    return acts
+
+
+class _ExpertBufferMixin:
+    """Filling and initial-state access shared by the flat and the dict expert buffer."""
+
+    observation_space: spaces.Space
+    action_space: spaces.Space
+    initial_observations: Any
+
+    def _fill(self, expert_data: ExpertData) -> None:
+        n = len(expert_data)
+        buffer: Any = self
+        # (N, *shape) -> (N, n_envs=1, *shape), the layout of SB3's buffers
+        if isinstance(self.observation_space, spaces.Dict):
+            assert isinstance(expert_data.obs, dict) and isinstance(expert_data.next_obs, dict)
+            for key in buffer.observations:
+                buffer.observations[key][:, 0] = expert_data.obs[key].reshape(n, *buffer.obs_shape[key])
+                buffer.next_observations[key][:, 0] = expert_data.next_obs[key].reshape(n, *buffer.obs_shape[key])
+            self.initial_observations = {key: value.copy() for key, value in expert_data.initial_obs.items()}  # type: ignore[union-attr]
+        else:
+            buffer.observations[:, 0] = np.asarray(expert_data.obs).reshape(n, *buffer.obs_shape)
+            buffer.next_observations[:, 0] = np.asarray(expert_data.next_obs).reshape(n, *buffer.obs_shape)
+            self.initial_observations = np.asarray(expert_data.initial_obs).copy()
+        # (N, *act_shape) -> (N, 1, action_dim)
+        actions = _scaled_actions(np.asarray(expert_data.acts), self.action_space)
+        buffer.actions[:, 0] = actions.reshape(n, get_action_dim(self.action_space))
+        # Only true terminations end the bootstrap; truncated rows stay non-terminal (timeouts stay 0).
+        buffer.dones[:, 0] = expert_data.terminated.astype(np.float32)
+        if expert_data.rews is not None:
+            buffer.rewards[:, 0] = expert_data.rews
+        buffer.full = True
+        buffer.pos = 0
+
+    def sample_initial_observations(self, env: VecNormalize | None = None) -> th.Tensor | dict[str, th.Tensor]:
+        """All the expert trajectories' first observations, normalised like samples, as tensors."""
+        buffer: Any = self
+        if isinstance(self.initial_observations, dict):
+            normalized = buffer._normalize_obs(dict(self.initial_observations), env)
+            return {key: buffer.to_torch(value) for key, value in normalized.items()}
+        return buffer.to_torch(buffer._normalize_obs(self.initial_observations, env))
+
+
+class ExpertReplayBuffer(_ExpertBufferMixin, ReplayBuffer):
+    """An SB3 ``ReplayBuffer`` holding expert transitions; see :func:`make_expert_buffer`."""
+
+
+class ExpertDictReplayBuffer(_ExpertBufferMixin, DictReplayBuffer):
+    """An SB3 ``DictReplayBuffer`` holding expert transitions with dict observations."""
+
+
+def make_expert_buffer(
+    expert_data: ExpertData,
+    observation_space: spaces.Space,
+    action_space: spaces.Space,
+    device: th.device | str = "auto",
+) -> ExpertReplayBuffer | ExpertDictReplayBuffer:
+    """Build the expert buffer: one row per expert transition, raw observations, scaled Box actions.
+
+    :param expert_data: the demonstrations (already selected and subsampled)
+    :param observation_space: the agent's observation space (the data is checked against it)
+    :param action_space: the agent's action space
+    :param device: torch device of the sampled tensors
+    :return: a full buffer of ``len(expert_data)`` transitions
+    """
+    expert_data.check_spaces(observation_space, action_space)
+    buffer_class = ExpertDictReplayBuffer if isinstance(observation_space, spaces.Dict) else ExpertReplayBuffer
+    buffer = buffer_class(
+        len(expert_data),
+        observation_space,
+        action_space,
+        device=device,
+        n_envs=1,
+        handle_timeout_termination=False,
+    )
+    buffer._fill(expert_data)
+    return buffer

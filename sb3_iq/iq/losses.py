@@ -1,0 +1,222 @@
+"""The IQ-Learn objective as pure functions.
+
+Equation numbers refer to Garg et al., "IQ-Learn: Inverse soft-Q Learning for Imitation", NeurIPS 2021
+(https://arxiv.org/abs/2106.12142) and its appendix. Every function takes tensors and returns tensors;
+none of them touches a network, an optimiser or a buffer, so each can be checked against hand-computed
+values (``tests/iq/test_losses.py``).
+
+The critic *minimises* the negated objective of Eq. 9::
+
+    L(Q) = -E_{rho_E}[phi(r(s, a, s'))] + value term,     r(s, a, s') = Q(s, a) - gamma * V(s')   (Eq. 11)
+
+where the value term estimates (1 - gamma) E_{p0}[V(s0)] (Corollary A.2.1).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import torch as th
+
+Divergence = Literal["chi2", "tv", "w1", "hellinger", "js", "kl", "reverse_kl", "reverse_kl_dv"]
+ValueTerm = Literal["mixture", "expert", "v0"]
+DIVERGENCES: tuple[str, ...] = ("chi2", "tv", "w1", "hellinger", "js", "kl", "reverse_kl", "reverse_kl_dv")
+VALUE_TERMS: tuple[str, ...] = ("mixture", "expert", "v0")
+
+# Hellinger, Jensen-Shannon and forward KL have a phi that is only finite on part of the real line
+# (x > -1, x > -log 2 and x > 0). A freshly initialised Q-network puts implicit rewards on both sides
+# of those limits, so each phi is continued below the point where its slope reaches this value by its
+# tangent there. The continuation is concave, finite and keeps pushing x back into the domain; on the
+# domain's well-conditioned part phi is unchanged.
+MAX_PHI_SLOPE = 10.0
+
+
+def soft_value_discrete(q_values: th.Tensor, temperature: th.Tensor | float) -> th.Tensor:
+    """Soft state value of a discrete soft-Q policy: ``V(s) = alpha * logsumexp_a(Q(s, a) / alpha)``.
+
+    Section 4 of the paper with the entropy temperature ``alpha`` made explicit (the paper sets it to 1).
+
+    :param q_values: (batch, n_actions)
+    :param temperature: entropy temperature alpha > 0 (scalar)
+    :return: (batch,)
+    """
+    return temperature * th.logsumexp(q_values / temperature, dim=1)
+
+
+def soft_value_continuous(q_values: th.Tensor, log_prob: th.Tensor, temperature: th.Tensor | float) -> th.Tensor:
+    """Soft state value of a policy pi, one-sample estimate: ``V(s) = Q(s, a) - alpha log pi(a|s)``, a ~ pi.
+
+    The continuous-action V^pi of Section 4.2 (SAC-style actor-critic).
+
+    :param q_values: (batch,) Q(s, a) at a ~ pi(.|s)
+    :param log_prob: (batch,) log pi(a|s) of the same actions
+    :param temperature: entropy temperature alpha (scalar)
+    :return: (batch,)
+    """
+    return q_values - temperature * log_prob
+
+
+def implicit_reward(
+    q_values: th.Tensor, next_values: th.Tensor, terminated: th.Tensor, gamma: float
+) -> th.Tensor:
+    """Implicit reward of a transition (Eq. 11): ``r(s, a, s') = Q(s, a) - gamma * V(s')``.
+
+    ``V(s') = 0`` after a true terminal state only: time-limit truncations are not terminal, so their
+    ``terminated`` flag must be 0 (SB3's buffers already give ``dones * (1 - timeouts)``).
+
+    :param q_values: (batch,) Q(s, a)
+    :param next_values: (batch,) V(s')
+    :param terminated: (batch,) 1.0 where s' is terminal, else 0.0
+    :param gamma: discount factor
+    :return: (batch,)
+    """
+    return q_values - gamma * (1.0 - terminated) * next_values
+
+
+def _tangent_continued(x: th.Tensor, threshold: float, phi_value: float, phi_slope: float, phi: th.Tensor) -> th.Tensor:
+    """``phi`` where ``x >= threshold``, its tangent at ``threshold`` below it."""
+    tangent = phi_value + phi_slope * (x - threshold)
+    return th.where(x >= threshold, phi, tangent)
+
+
+def phi(x: th.Tensor, divergence: str, alpha_chi: float = 0.5) -> th.Tensor:
+    """The concave function phi of a statistical distance (Table 4, Appendix B.1 and C.3), elementwise.
+
+    ``reverse_kl_dv`` is a batch-level form and is handled by :func:`expert_term`, not here.
+
+    :param x: implicit rewards, any shape
+    :param divergence: one of ``chi2``, ``tv``, ``w1``, ``hellinger``, ``js``, ``kl``, ``reverse_kl``
+    :param alpha_chi: the chi^2 scale alpha of Appendix B.1 (``f(x) = alpha (x - 1)^2``)
+    :return: phi(x), same shape as ``x``
+    """
+    if divergence == "chi2":
+        # Appendix B.1: phi(x) = x - x^2 / (4 alpha), i.e. reward regulariser psi(r) = r^2 / (4 alpha).
+        return x - x**2 / (4.0 * alpha_chi)
+    if divergence in ("tv", "w1"):
+        # Integral probability metrics (Appendix B, Eq. 18): phi is the identity; the constraint on the
+        # reward class is enforced elsewhere (tanh bound on Q for TV, gradient penalty for W1).
+        return x
+    if divergence == "hellinger":
+        # Table 4: phi(x) = x / (1 + x) on x > -1; phi'(x) = 1 / (1 + x)^2.
+        threshold = -1.0 + 1.0 / math.sqrt(MAX_PHI_SLOPE)
+        safe = th.clamp(x, min=threshold)
+        value = threshold / (1.0 + threshold)
+        return _tangent_continued(x, threshold, value, MAX_PHI_SLOPE, safe / (1.0 + safe))
+    if divergence == "js":
+        # Table 4: phi(x) = log(2 - e^{-x}) on x > -log 2; phi'(x) = e^{-x} / (2 - e^{-x}).
+        threshold = -math.log(2.0 * MAX_PHI_SLOPE / (1.0 + MAX_PHI_SLOPE))
+        safe = th.clamp(x, min=threshold)
+        value = math.log(2.0 - math.exp(-threshold))
+        return _tangent_continued(x, threshold, value, MAX_PHI_SLOPE, th.log(2.0 - th.exp(-safe)))
+    if divergence == "kl":
+        # Table 4, forward KL: phi(x) = 1 + log x on x > 0; phi'(x) = 1 / x.
+        threshold = 1.0 / MAX_PHI_SLOPE
+        safe = th.clamp(x, min=threshold)
+        return _tangent_continued(x, threshold, 1.0 + math.log(threshold), MAX_PHI_SLOPE, 1.0 + th.log(safe))
+    if divergence == "reverse_kl":
+        # Appendix C.3, the unbiased ("KL-fix") form: f(t) = t log t - t + 1 gives f*(u) = e^u - 1 and
+        # phi(x) = -f*(-x) = 1 - e^{-x} (the reference writes -e^{-x}: the same up to a constant).
+        return 1.0 - th.exp(-x)
+    raise ValueError(f"Unknown divergence {divergence!r}: expected one of {DIVERGENCES}")
+
+
+def expert_term(expert_reward: th.Tensor, divergence: str, alpha_chi: float = 0.5, chi2_on_expert: bool = True) -> th.Tensor:
+    """First term of Eq. 9, negated for minimisation: ``-E_{rho_E}[phi(r(s, a, s'))]``.
+
+    For ``chi2`` with ``chi2_on_expert=False`` only the linear part of phi is kept here, because the
+    quadratic regulariser psi is then applied by :func:`chi2_regularizer` on expert *and* agent samples
+    (Appendix D.1.2 and F.1.1).
+
+    :param expert_reward: (batch,) implicit rewards of expert transitions (Eq. 11)
+    :param divergence: statistical distance, see :func:`phi`, or ``reverse_kl_dv``
+    :param alpha_chi: chi^2 scale (Appendix B.1)
+    :param chi2_on_expert: apply the chi^2 regulariser inside phi (expert samples only)
+    :return: scalar loss
+    """
+    if divergence == "reverse_kl_dv":
+        # Appendix C.3, Donsker-Varadhan: phi = log E_{rho_E}[e^{-x}], a batch-level (biased) estimate.
+        log_batch = math.log(expert_reward.shape[0])
+        return -(th.logsumexp(-expert_reward, dim=0) - log_batch)
+    if divergence == "chi2" and not chi2_on_expert:
+        return -expert_reward.mean()
+    return -phi(expert_reward, divergence, alpha_chi).mean()
+
+
+def chi2_regularizer(implicit_rewards: th.Tensor, alpha_chi: float = 0.5) -> th.Tensor:
+    """The chi^2 reward regulariser psi(r) = r^2 / (4 alpha) (Appendix B.1), averaged over the samples given.
+
+    Used with expert and agent implicit rewards together when the regulariser covers both (Appendix D.1.2).
+
+    :param implicit_rewards: (batch,) implicit rewards (Eq. 11)
+    :param alpha_chi: chi^2 scale
+    :return: scalar
+    """
+    return (implicit_rewards**2).mean() / (4.0 * alpha_chi)
+
+
+def value_difference_term(values: th.Tensor, next_values: th.Tensor, terminated: th.Tensor, gamma: float) -> th.Tensor:
+    """Estimate of ``(1 - gamma) E_{p0}[V(s0)]`` from any occupancy (Corollary A.2.1, Sec. 5.1).
+
+    ``E_mu[V(s) - gamma V(s')]``: with mu the expert occupancy this is the offline estimate (Eq. 12),
+    with an even expert / agent mixture the online one.
+
+    :param values: (batch,) V(s)
+    :param next_values: (batch,) V(s')
+    :param terminated: (batch,) 1.0 where s' is terminal
+    :param gamma: discount factor
+    :return: scalar
+    """
+    return (values - gamma * (1.0 - terminated) * next_values).mean()
+
+
+def initial_value_term(initial_values: th.Tensor, gamma: float) -> th.Tensor:
+    """Second term of Eq. 9 over sampled initial states: ``(1 - gamma) E_{p0}[V(s0)]``.
+
+    :param initial_values: (n,) V(s0) at initial states
+    :param gamma: discount factor
+    :return: scalar
+    """
+    return (1.0 - gamma) * initial_values.mean()
+
+
+def gradient_penalty(gradients: th.Tensor, lambda_gp: float = 10.0) -> th.Tensor:
+    """WGAN-GP Lipschitz penalty ``lambda * E[(||grad||_2 - 1)^2]`` for the W1 distance (Appendix B.1).
+
+    :param gradients: (batch, n_inputs) gradients of Q at interpolates of expert and agent inputs
+    :param lambda_gp: penalty weight (10 as in Gulrajani et al., 2017)
+    :return: scalar
+    """
+    return lambda_gp * ((gradients.norm(2, dim=1) - 1.0) ** 2).mean()
+
+
+def tv_q_bound(gamma: float, max_entropy: float, temperature: float) -> float:
+    """Bound on |Q| that the total-variation reward class |r| <= 1/2 implies (Appendix B.1).
+
+    ``|Q| <= (R_max + alpha * H_max) / (1 - gamma)`` with R_max = 1/2 and H_max the policy's largest
+    entropy (log |A| for discrete actions).
+
+    :param gamma: discount factor
+    :param max_entropy: largest entropy of the policy class
+    :param temperature: entropy temperature alpha
+    :return: the bound B (Q is squashed as ``B * tanh(Q / B)``)
+    """
+    return (0.5 + temperature * max_entropy) / (1.0 - gamma)
+
+
+def bound_q(q_values: th.Tensor, bound: float) -> th.Tensor:
+    """Squash Q into (-bound, bound) with tanh (Appendix B.1); the identity for ``bound = inf``."""
+    if math.isinf(bound):
+        return q_values
+    return bound * th.tanh(q_values / bound)
+
+
+def temperature_loss(log_temperature: th.Tensor, log_prob: th.Tensor, target_entropy: float) -> th.Tensor:
+    """SAC's temperature objective (Haarnoja et al. 2018b, Eq. 18), on log alpha as SB3 does.
+
+    :param log_temperature: scalar tensor log alpha with gradient
+    :param log_prob: (batch,) log pi(a|s) (or minus the entropy for discrete policies), detached
+    :param target_entropy: the entropy to keep
+    :return: scalar
+    """
+    return -(log_temperature * (log_prob + target_entropy).detach()).mean()

@@ -1,0 +1,43 @@
+"""RL Baselines3 Zoo integration of IQ-Learn.
+
+RL Zoo has no plugin mechanism: its scripts check ``--algo`` against the one shared dict
+``rl_zoo3.utils.ALGOS`` and look up Optuna samplers in ``rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER``.
+:func:`register` adds ``iq`` to both (the pattern SBX documents); ``python -m sb3_iq.zoo`` (see
+:mod:`sb3_iq.zoo.__main__`) registers it and then hands over to RL Zoo's own ``train`` / ``enjoy`` /
+``record_video``, and adds ``record-expert`` (:mod:`sb3_iq.zoo.record_expert`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import sb3_iq
+
+#: The name of IQ-Learn in RL Zoo's ``--algo``.
+ALGO_NAME = "iq"
+
+#: The repository root: ``hyperparams/iq.yml`` and the shipped ``expert_data/`` live there.
+REPO_ROOT = Path(sb3_iq.__file__).resolve().parents[1]
+
+#: The hyperparameters ``--algo iq`` reads when no ``--conf-file`` is given.
+DEFAULT_CONFIG = REPO_ROOT / "hyperparams" / f"{ALGO_NAME}.yml"
+
+
+def register() -> None:
+    """Add IQ-Learn to RL Zoo's shared registries (idempotent).
+
+    ``ALGOS["iq"]`` is :class:`sb3_iq.IQLearn`; ``HYPERPARAMS_SAMPLER["iq"]`` and ``HYPERPARAMS_CONVERTER["iq"]``
+    are :func:`sb3_iq.zoo.hyperparams_opt.sample_iq_params` and :func:`~sb3_iq.zoo.hyperparams_opt.convert_iq_params`.
+    """
+    from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER, HYPERPARAMS_SAMPLER
+    from rl_zoo3.utils import ALGOS
+
+    from sb3_iq.iq import IQLearn
+    from sb3_iq.zoo.hyperparams_opt import convert_iq_params, sample_iq_params
+
+    ALGOS[ALGO_NAME] = IQLearn
+    HYPERPARAMS_SAMPLER[ALGO_NAME] = sample_iq_params
+    HYPERPARAMS_CONVERTER[ALGO_NAME] = convert_iq_params
+
+
+__all__ = ["ALGO_NAME", "DEFAULT_CONFIG", "REPO_ROOT", "register"]

@@ -1,0 +1,121 @@
+"""Regenerate the expert demonstrations shipped in ``expert_data/``.
+
+Each expert is trained here with RL Zoo's own hyperparameters (the model hub RL Zoo normally downloads
+pretrained agents from is unreachable from these machines), then rolled out with
+``python -m sb3_iq.zoo record-expert`` into the native ``ExpertData`` format.
+
+Usage::
+
+    python scripts/make_expert_data.py CartPole-v1            # train (if needed) and record
+    python scripts/make_expert_data.py Hopper-v5 --stage train
+    python scripts/make_expert_data.py Hopper-v5 --stage record --checkpoint 300000
+    python scripts/make_expert_data.py --list
+
+Training is resumable in the sense that a finished run (its final model in ``logs/experts``) is not
+trained again; MuJoCo runs save a checkpoint every 50k steps so that demos can be recorded from the
+newest checkpoint when CPU time runs out (the manifest then says how many steps the expert had).
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+LOG_FOLDER = REPO / "logs" / "experts"
+
+
+@dataclass(frozen=True)
+class ExpertSpec:
+    """How one expert is trained and recorded.
+
+    :param algo: RL Zoo algorithm name.
+    :param n_episodes: episodes recorded into the shipped file.
+    :param seed: seed of both the training run and the recording.
+    :param conf_file: RL Zoo hyperparameter file, relative to the repo (None: the Zoo's own file).
+    :param n_timesteps: training budget (None: the Zoo's ``n_timesteps``).
+    :param save_freq: checkpoint period in env steps (-1: none).
+    """
+
+    algo: str
+    n_episodes: int
+    seed: int = 0
+    conf_file: str | None = None
+    n_timesteps: int | None = None
+    save_freq: int = -1
+
+
+MUJOCO = dict(algo="sac", n_episodes=25, conf_file="hyperparams/experts/sac.yml", save_freq=50_000)
+
+EXPERTS: dict[str, ExpertSpec] = {
+    "CartPole-v1": ExpertSpec(algo="ppo", n_episodes=100),
+    "Acrobot-v1": ExpertSpec(algo="dqn", n_episodes=100),
+    "LunarLander-v3": ExpertSpec(algo="ppo", n_episodes=100),
+    "MountainCar-v0": ExpertSpec(algo="dqn", n_episodes=50),
+    "Pendulum-v1": ExpertSpec(algo="sac", n_episodes=50),
+    "Hopper-v5": ExpertSpec(**MUJOCO),  # type: ignore[arg-type]
+    "HalfCheetah-v5": ExpertSpec(**MUJOCO),  # type: ignore[arg-type]
+    "Walker2d-v5": ExpertSpec(**MUJOCO),  # type: ignore[arg-type]
+    "Ant-v5": ExpertSpec(**MUJOCO),  # type: ignore[arg-type]
+    "Humanoid-v5": ExpertSpec(**MUJOCO),  # type: ignore[arg-type]
+}
+
+
+def run_folder(env_id: str, spec: ExpertSpec) -> Path:
+    return LOG_FOLDER / spec.algo / f"{env_id}_1"
+
+
+def train(env_id: str, spec: ExpertSpec) -> None:
+    """Train the expert with ``python -m rl_zoo3.train`` unless its final model exists."""
+    if (run_folder(env_id, spec) / f"{env_id}.zip").exists():
+        print(f"{env_id}: trained expert found in {run_folder(env_id, spec)}")
+        return
+    if run_folder(env_id, spec).exists():
+        raise SystemExit(f"{run_folder(env_id, spec)} holds an unfinished run: remove it or record from a checkpoint")
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", spec.algo, "--env", env_id, "-f", str(LOG_FOLDER)]
+    cmd += ["--seed", str(spec.seed), "--num-threads", "1", "--eval-freq", "-1", "--save-freq", str(spec.save_freq)]
+    if spec.conf_file is not None:
+        cmd += ["--conf-file", str(REPO / spec.conf_file)]
+    if spec.n_timesteps is not None:
+        cmd += ["-n", str(spec.n_timesteps)]
+    print("+", " ".join(cmd), flush=True)
+    subprocess.run(cmd, check=True, cwd=REPO)
+
+
+def record(env_id: str, spec: ExpertSpec, checkpoint: int | None = None) -> None:
+    """Roll the expert out into ``expert_data/<env_id>.npz`` with ``sb3_iq.zoo record-expert``."""
+    cmd = [sys.executable, "-m", "sb3_iq.zoo", "record-expert", "--algo", spec.algo, "--env", env_id]
+    cmd += ["-f", str(LOG_FOLDER), "--exp-id", "1", "--n-episodes", str(spec.n_episodes), "--seed", str(spec.seed)]
+    cmd += ["--deterministic", "-o", str(REPO / "expert_data" / f"{env_id}.npz")]
+    if checkpoint is not None:
+        cmd += ["--load-checkpoint", str(checkpoint)]
+    print("+", " ".join(cmd), flush=True)
+    subprocess.run(cmd, check=True, cwd=REPO)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("env_ids", nargs="*", help="env ids to regenerate (default: all)")
+    parser.add_argument("--stage", choices=["train", "record", "all"], default="all")
+    parser.add_argument("--checkpoint", type=int, default=None, help="record from the checkpoint of this many steps")
+    parser.add_argument("--list", action="store_true", help="list the experts and exit")
+    args = parser.parse_args()
+    if args.list:
+        for env_id, spec in EXPERTS.items():
+            print(f"{env_id:16s} {spec}")
+        return
+    for env_id in args.env_ids or list(EXPERTS):
+        if env_id not in EXPERTS:
+            raise SystemExit(f"unknown env id {env_id!r}; known: {', '.join(EXPERTS)}")
+        spec = EXPERTS[env_id]
+        if args.stage in ("train", "all"):
+            train(env_id, spec)
+        if args.stage in ("record", "all"):
+            record(env_id, spec, args.checkpoint)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,128 @@
+"""The ``ExpertData`` container: construction, validation, read-only arrays, selection."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import pytest
+
+from sb3_iq.data import ExpertData
+from tests.data.expert_data_helpers import flat
+
+
+def small(**changes: Any) -> dict[str, Any]:
+    """Fields of 2 trajectories: 3 rows (terminated), 2 rows (truncated)."""
+    fields: dict[str, Any] = {
+        "obs": np.arange(10.0).reshape(5, 2),
+        "acts": np.array([0, 1, 0, 1, 1]),
+        "next_obs": np.arange(10.0).reshape(5, 2) + 2,
+        "terminated": np.array([False, False, True, False, False]),
+        "truncated": np.array([False, False, False, False, True]),
+        "rews": np.array([1.0, 2.0, 3.0, 4.0, 5.0]),
+        "trajectory_ids": np.array([0, 0, 0, 1, 1]),
+        "episode_returns": np.array([6.0, 9.0]),
+        "episode_lengths": np.array([3, 2]),
+    }
+    fields.update(changes)
+    return fields
+
+
+def test_construct_and_views() -> None:
+    data = ExpertData(**small(), metadata={"env_id": "X-v0"})
+    assert len(data) == 5 and data.n_trajectories == 2
+    np.testing.assert_array_equal(data.episode_starts, [True, False, False, True, False])
+    np.testing.assert_array_equal(data.episode_ends, [False, False, True, False, True])
+    np.testing.assert_array_equal(data.initial_obs, [[0, 1], [6, 7]])
+    assert data.trajectory_ids.dtype == np.int64 and data.episode_lengths.dtype == np.int64
+    same = ExpertData.from_transitions(
+        small()["obs"], small()["acts"], small()["next_obs"], small()["terminated"], small()["truncated"], small()["rews"]
+    )
+    np.testing.assert_array_equal(same.trajectory_ids, data.trajectory_ids)
+    assert same.episode_returns is not None
+    np.testing.assert_array_equal(same.episode_returns, [6.0, 9.0])
+
+
+def test_read_only_and_frozen() -> None:
+    fields = small()
+    data = ExpertData(**fields)
+    for name in ("obs", "acts", "next_obs", "terminated", "truncated", "rews", "trajectory_ids", "episode_lengths"):
+        arr = getattr(data, name)
+        assert not arr.flags.writeable, name
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0] = 0
+    assert fields["obs"].flags.writeable  # the caller's arrays keep their flags
+    assert not data.episode_starts.flags.writeable
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        data.obs = np.zeros((5, 2))  # type: ignore[misc]
+    dict_data = ExpertData.from_transitions({"a": np.zeros((2, 1))}, np.zeros(2), {"a": np.ones((2, 1))}, [0, 1], [0, 0])
+    assert isinstance(dict_data.obs, dict) and not dict_data.obs["a"].flags.writeable
+
+
+def test_terminated_and_truncated_together() -> None:
+    data = ExpertData(**small(truncated=np.array([False, False, True, False, True])))
+    assert data.terminated[2] and data.truncated[2]
+
+
+BAD_FIELDS: dict[str, tuple[dict[str, Any], str]] = {
+    "empty": ({"obs": np.zeros((0, 2))}, "field 'obs': has no rows: the data are empty"),
+    "scalar obs": ({"obs": np.float32(1.0)}, "field 'obs': must have a leading transition axis"),
+    "ragged obs": ({"obs": [[1.0], [1.0, 2.0]]}, "field 'obs': cannot be converted"),
+    "dict vs array": ({"next_obs": {"a": np.zeros((5, 2))}}, "field 'next_obs': must have the same structure"),
+    "acts length": ({"acts": np.zeros(4)}, "field 'acts': has 4 entries, expected 5"),
+    "terminated values": ({"terminated": np.array([0, 0, 3, 0, 0])}, r"field 'terminated': must be bool .* got 3 at row 2"),
+    "ids dtype": ({"trajectory_ids": np.array([0.0, 0, 0, 1, 1])}, "field 'trajectory_ids': must be integers"),
+    "ids step 2": ({"trajectory_ids": np.array([0, 0, 0, 2, 2])}, "field 'trajectory_ids': must be non-decreasing"),
+    "end mid-trajectory": ({"trajectory_ids": np.array([0, 0, 0, 0, 0]), "episode_lengths": np.array([5])}, "row 2 ends"),
+    "lengths too short": ({"episode_lengths": np.array([2, 2])}, "field 'episode_lengths': trajectory 0 has 3 rows"),
+    "returns shape": ({"episode_returns": np.zeros((2, 1))}, "field 'episode_returns': must be 1-D"),
+    "metadata value": ({"metadata": {"env_id": 3}}, "field 'metadata': the value of 'env_id' must be a str"),
+    "metadata key": ({"metadata": {"obs": "x"}}, "field 'metadata': invalid key 'obs'"),
+    "metadata dotted key": ({"metadata": {"a.b": "x"}}, "field 'metadata': invalid key 'a.b'"),
+}
+
+
+@pytest.mark.parametrize("changes, message", list(BAD_FIELDS.values()), ids=list(BAD_FIELDS))
+def test_bad_fields(changes: dict[str, Any], message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        ExpertData(**small(**changes))
+
+
+def test_subsampled_trajectory_may_end_without_flag() -> None:
+    # Trajectory 1 has 1 of its 2 rows: its last kept row need not be an end.
+    data = ExpertData(
+        **small(
+            obs=np.zeros((4, 2)),
+            acts=np.zeros(4),
+            next_obs=np.zeros((4, 2)),
+            terminated=np.array([0, 0, 1, 0]),
+            truncated=np.zeros(4, dtype=int),
+            rews=None,
+            trajectory_ids=np.array([0, 0, 0, 1]),
+        )
+    )
+    np.testing.assert_array_equal(data.rows_per_trajectory, [3, 1])
+    with pytest.raises(ValueError, match=r"trajectory 1 is whole .* incomplete trajectory"):
+        dataclasses.replace(data, episode_lengths=np.array([3, 1]))
+
+
+def test_selection_arguments() -> None:
+    data = ExpertData(**small())
+    assert data.subsample(1) is data
+    np.testing.assert_array_equal(flat(data.subsample(2).obs)[:, 0], [0, 4, 6])
+    np.testing.assert_array_equal(flat(data.subsample(10).obs)[:, 0], [0, 6])
+    np.testing.assert_array_equal(data.select_trajectories(2).obs, data.obs)
+    one = data.select_trajectories(1, seed=0)
+    assert one.n_trajectories == 1 and one.trajectory_ids.max() == 0
+    for bad, message in [
+        (0, ">= 1"),
+        (3, "asked for 3 trajectories but the data hold only 2"),
+        (1.0, "an int"),
+        (True, "an int"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            data.select_trajectories(bad)  # type: ignore[arg-type]
+    for bad, message in [(0, ">= 1"), (2.0, "an int")]:
+        with pytest.raises(ValueError, match=message):
+            data.subsample(bad)  # type: ignore[arg-type]

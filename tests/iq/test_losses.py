@@ -1,0 +1,140 @@
+"""The IQ-Learn objective's pure functions against values computed by hand."""
+
+import math
+
+import pytest
+import torch as th
+
+from sb3_iq.iq import losses
+
+
+def t(*values: float) -> th.Tensor:
+    return th.tensor(values, dtype=th.float64)
+
+
+def test_soft_value_discrete_is_temperature_scaled_logsumexp():
+    q = th.tensor([[1.0, 2.0], [0.0, 0.0]], dtype=th.float64)
+    # alpha = 0.5: 0.5 * log(e^2 + e^4); 0.5 * log 2
+    expected = t(0.5 * math.log(math.exp(2) + math.exp(4)), 0.5 * math.log(2))
+    assert th.allclose(losses.soft_value_discrete(q, 0.5), expected)
+    # alpha -> 0 recovers max_a Q
+    assert th.allclose(losses.soft_value_discrete(q, 1e-4), t(2.0, 0.0), atol=1e-3)
+
+
+def test_soft_value_continuous():
+    assert th.allclose(losses.soft_value_continuous(t(1.0, 2.0), t(-1.0, 0.5), 0.1), t(1.1, 1.95))
+
+
+def test_implicit_reward_masks_only_terminal_next_states():
+    # r = Q - gamma (1 - d) V'
+    r = losses.implicit_reward(t(1.0, 1.0), t(2.0, 2.0), t(0.0, 1.0), gamma=0.9)
+    assert th.allclose(r, t(1.0 - 1.8, 1.0))
+
+
+@pytest.mark.parametrize(
+    "divergence, x, expected",
+    [
+        ("chi2", 1.0, 1.0 - 1.0 / 2.0),  # x - x^2 / (4 * 0.5)
+        ("chi2", -2.0, -2.0 - 4.0 / 2.0),
+        ("tv", 0.3, 0.3),
+        ("w1", -0.7, -0.7),
+        ("hellinger", 1.0, 0.5),  # x / (1 + x)
+        ("js", 0.0, 0.0),  # log(2 - 1)
+        ("js", 1.0, math.log(2 - math.exp(-1.0))),
+        ("kl", 1.0, 1.0),  # 1 + log 1
+        ("kl", math.e, 2.0),
+        ("reverse_kl", 0.0, 0.0),  # 1 - e^0
+        ("reverse_kl", 1.0, 1.0 - math.exp(-1.0)),
+    ],
+)
+def test_phi_on_its_domain(divergence, x, expected):
+    assert losses.phi(t(x), divergence, alpha_chi=0.5).item() == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("divergence", ["hellinger", "js", "kl"])
+def test_phi_is_continued_by_its_tangent_outside_the_domain(divergence):
+    x = th.linspace(-5.0, 3.0, 801, dtype=th.float64, requires_grad=True)
+    values = losses.phi(x, divergence)
+    assert th.isfinite(values).all()
+    (grad,) = th.autograd.grad(values.sum(), x)
+    assert th.isfinite(grad).all()
+    # Concave and non-decreasing: slopes positive, bounded by MAX_PHI_SLOPE, never increasing.
+    assert (grad > 0).all()
+    assert grad.max().item() == pytest.approx(losses.MAX_PHI_SLOPE, rel=1e-6)
+    assert (grad[1:] <= grad[:-1] + 1e-9).all()
+    # Continuous at the junction: no jump between neighbouring grid points.
+    assert (values[1:] - values[:-1]).abs().max().item() < losses.MAX_PHI_SLOPE * 0.01 + 1e-9
+
+
+def test_phi_rejects_unknown_divergence():
+    with pytest.raises(ValueError, match="Unknown divergence 'foo'"):
+        losses.phi(t(0.0), "foo")
+
+
+def test_expert_term_chi2_full_and_linear_part():
+    r = t(1.0, -1.0, 2.0)
+    # full phi with alpha = 0.5: mean(x - x^2/2) = mean(0.5, -1.5, 0) = -1/3 ; negated
+    assert losses.expert_term(r, "chi2", 0.5).item() == pytest.approx(1.0 / 3.0)
+    # linear part only: -mean(x) = -2/3
+    assert losses.expert_term(r, "chi2", 0.5, chi2_on_expert=False).item() == pytest.approx(-2.0 / 3.0)
+
+
+def test_expert_term_donsker_varadhan_is_batch_level():
+    r = t(0.0, math.log(2.0))
+    # -log mean(e^{-x}) = -log((1 + 0.5) / 2)
+    assert losses.expert_term(r, "reverse_kl_dv").item() == pytest.approx(-math.log(0.75))
+
+
+def test_chi2_regulariser():
+    # mean(1, 4, 9) / (4 * 0.5) = (14 / 3) / 2
+    assert losses.chi2_regularizer(t(1.0, -2.0, 3.0), 0.5).item() == pytest.approx(7.0 / 3.0)
+    assert losses.chi2_regularizer(t(2.0), 2.0).item() == pytest.approx(0.5)
+
+
+def test_value_difference_term():
+    # mean(V - gamma (1 - d) V') = mean(1 - 0.5 * 4, 3 - 0) = mean(-1, 3)
+    value = losses.value_difference_term(t(1.0, 3.0), t(4.0, 10.0), t(0.0, 1.0), gamma=0.5)
+    assert value.item() == pytest.approx(1.0)
+
+
+def test_initial_value_term():
+    assert losses.initial_value_term(t(2.0, 4.0), gamma=0.9).item() == pytest.approx(0.1 * 3.0)
+
+
+def test_gradient_penalty():
+    # norms 1 and 3 -> mean((0)^2, (2)^2) = 2, times lambda 10
+    grads = th.tensor([[1.0, 0.0], [0.0, 3.0]], dtype=th.float64)
+    assert losses.gradient_penalty(grads, 10.0).item() == pytest.approx(20.0)
+
+
+def test_tv_bound_and_squash():
+    bound = losses.tv_q_bound(gamma=0.9, max_entropy=math.log(2), temperature=1.0)
+    assert bound == pytest.approx((0.5 + math.log(2)) / 0.1)
+    q = t(-1e6, 0.0, 1e6)
+    squashed = losses.bound_q(q, bound)
+    assert squashed.abs().max().item() <= bound
+    assert th.equal(losses.bound_q(q, math.inf), q)
+
+
+def test_temperature_loss_gradient_sign():
+    log_alpha = th.zeros(1, requires_grad=True)
+    # entropy too low (log pi high: -log pi = 0.1 < target 1.0): loss pushes log alpha up
+    loss = losses.temperature_loss(log_alpha, t(-0.1).float(), target_entropy=1.0)
+    (grad,) = th.autograd.grad(loss, log_alpha)
+    assert grad.item() < 0
+
+
+def test_offline_chi2_objective_matches_eq_12():
+    """expert_term + chi2 regulariser + expert value term is Eq. 12 written out by hand."""
+    q, v, v_next, done, gamma, alpha = t(1.0, 2.0), t(0.5, 1.5), t(1.0, 3.0), t(0.0, 1.0), 0.9, 0.5
+    reward = losses.implicit_reward(q, v_next, done, gamma)
+    total = (
+        losses.expert_term(reward, "chi2", alpha, chi2_on_expert=False)
+        + losses.chi2_regularizer(reward, alpha)
+        + losses.value_difference_term(v, v_next, done, gamma)
+    )
+    # Eq. 12: -E[Q - V] ... with the expert-sampled value term E[V(s) - gamma V(s')] the V(s') cancel:
+    by_hand = -(q - gamma * (1 - done) * v_next).mean() + ((q - gamma * (1 - done) * v_next) ** 2).mean() / (4 * alpha)
+    by_hand = by_hand + (v - gamma * (1 - done) * v_next).mean()
+    assert total.item() == pytest.approx(by_hand.item())
+    assert total.item() == pytest.approx((-(q - v) + (q - gamma * (1 - done) * v_next) ** 2 / (4 * alpha)).mean().item())
