@@ -51,7 +51,9 @@ class ExpertSpec:
 MUJOCO = dict(algo="sac", n_episodes=25, conf_file="hyperparams/experts/sac.yml", save_freq=50_000)
 
 EXPERTS: dict[str, ExpertSpec] = {
-    "CartPole-v1": ExpertSpec(algo="ppo", n_episodes=100),
+    # DQN, as the paper's offline experts (Appendix D.1.1): the PPO expert balances the pole so tightly that its
+    # states span about 1e-3 in velocity, and one subsampled demo of it does not generalise.
+    "CartPole-v1": ExpertSpec(algo="dqn", n_episodes=100),
     "Acrobot-v1": ExpertSpec(algo="dqn", n_episodes=100),
     "LunarLander-v3": ExpertSpec(algo="ppo", n_episodes=100),
     "MountainCar-v0": ExpertSpec(algo="dqn", n_episodes=50),

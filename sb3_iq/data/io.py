@@ -13,9 +13,10 @@ message that starts with the file (or source) and names the field.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 import pickle
-import tempfile
+import uuid
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -43,6 +44,7 @@ NATIVE_SUFFIX = ".npz"
 PICKLE_SUFFIXES = (".pkl", ".pickle", ".npy")
 
 _OBS_FIELDS = ("obs", "next_obs")
+_WHY = "truncated, corrupt, or holding object arrays?"
 _REQUIRED_KEYS = ("acts", "terminated", "truncated")
 _OPTIONAL_KEYS = ("rews", "trajectory_ids", "episode_returns", "episode_lengths")
 
@@ -103,16 +105,17 @@ def save(data: ExpertData, path: str | os.PathLike[str]) -> None:
         raise ValueError(f"{path}: the native format is written to a '{NATIVE_SUFFIX}' file, got suffix {path.suffix!r}")
     arrays = to_npz_dict(data)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    # A unique name opened with "xb" (not tempfile.mkstemp, whose 0600 mode would stick to the result).
+    tmp_path = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
     try:
-        with os.fdopen(fd, "wb") as file:
-            np.savez_compressed(file, **arrays)  # type: ignore[arg-type]
+        with open(tmp_path, "xb") as file:
+            np.savez_compressed(file, **arrays)  # type: ignore[arg-type]  # (the stubs type **kwds like allow_pickle)
             file.flush()
             os.fsync(file.fileno())
-        os.replace(tmp_name, path)
+        os.replace(tmp_path, path)
     except BaseException:
         with contextlib.suppress(OSError):
-            os.unlink(tmp_name)
+            tmp_path.unlink()
         raise
 
 
@@ -123,14 +126,14 @@ def _read_npz(path: Path) -> dict[str, np.ndarray]:
     except FileNotFoundError:
         raise
     except Exception as err:
-        raise ValueError(f"{path}: cannot read the file as an .npz archive (truncated or corrupt?): {err!r}") from err
+        raise ValueError(f"{path}: cannot read the file as an .npz archive without pickle ({_WHY}): {err!r}") from err
     if not isinstance(loaded, np.lib.npyio.NpzFile):
         raise ValueError(f"{path}: is not an .npz archive (np.load gave a {type(loaded).__name__})")
     try:
         with loaded:
             return {key: loaded[key] for key in loaded.files}
     except Exception as err:
-        raise ValueError(f"{path}: cannot read the file as an .npz archive (truncated or corrupt?): {err!r}") from err
+        raise ValueError(f"{path}: cannot read the file as an .npz archive without pickle ({_WHY}): {err!r}") from err
 
 
 def _obs_from_arrays(arrays: dict[str, np.ndarray], field: str) -> Observations:
@@ -189,16 +192,16 @@ def from_npz_dict(arrays: Mapping[str, np.ndarray]) -> ExpertData:
             fields["episode_lengths"] = np.bincount(ids)  # every trajectory whole
         else:
             fields["episode_lengths"] = np.zeros(0, dtype=np.int64)  # the constructor reports the bad ids
-    if fields["episode_returns"] is None and fields["rews"] is not None:
-        rews = np.asarray(fields["rews"])
-        ids = np.asarray(fields["trajectory_ids"])
-        lengths = np.asarray(fields["episode_lengths"])
-        ok = rews.ndim == 1 and ids.ndim == 1 and rews.shape == ids.shape and ids.size and rews.dtype.kind in "biuf"
-        if ok and ids.dtype.kind in "iu" and ids.min() >= 0 and lengths.ndim == 1:
-            counts = np.bincount(ids)
-            if counts.shape == lengths.shape and np.array_equal(counts, lengths):  # whole trajectories only
-                fields["episode_returns"] = episode_returns_from_rews(rews, ids, counts.shape[0])
-    return ExpertData(obs=obs, next_obs=next_obs, metadata=metadata, **fields)
+    data = ExpertData(obs=obs, next_obs=next_obs, metadata=metadata, **fields)
+    if (
+        data.episode_returns is None
+        and data.rews is not None
+        and np.array_equal(data.rows_per_trajectory, data.episode_lengths)
+    ):
+        # Whole trajectories: their returns are known.
+        returns = episode_returns_from_rews(data.rews, data.trajectory_ids, data.n_trajectories)
+        data = dataclasses.replace(data, episode_returns=returns)
+    return data
 
 
 def load_npz(path: str | os.PathLike[str]) -> ExpertData:

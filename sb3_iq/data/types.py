@@ -171,7 +171,7 @@ def trajectory_ids_from_ends(terminated: Any, truncated: Any) -> tuple[np.ndarra
     term = as_bool_array(terminated, "terminated")
     trunc = as_bool_array(truncated, "truncated")
     if trunc.shape != term.shape:
-        raise _field_error("truncated", f"has {trunc.shape[0]} rows, expected {term.shape[0]} (the length of 'terminated')")
+        raise _field_error("truncated", f"has {trunc.shape[0]} entries, expected {term.shape[0]} (the length of 'terminated')")
     ends = term | trunc
     n = ends.shape[0]
     if n == 0:
@@ -179,9 +179,9 @@ def trajectory_ids_from_ends(terminated: Any, truncated: Any) -> tuple[np.ndarra
     if not ends[-1]:
         n_complete = int(ends.sum())
         raise ValueError(
-            f"incomplete last trajectory: the last row (row {n - 1}) is neither terminated nor truncated "
-            f"({n_complete} complete trajectories before it); without 'trajectory_ids' a trajectory ends at "
-            "the first row with terminated or truncated"
+            f"fields 'terminated'/'truncated': incomplete last trajectory: the last row (row {n - 1}) is neither "
+            f"terminated nor truncated ({n_complete} complete trajectories before it); without 'trajectory_ids' a "
+            "trajectory ends at the first row with terminated or truncated"
         )
     ids = np.concatenate([[0], np.cumsum(ends[:-1])]).astype(np.int64)
     lengths = np.bincount(ids).astype(np.int64)
@@ -302,6 +302,10 @@ class ExpertData:
         values = self._validated()
         for name, value in values.items():
             object.__setattr__(self, name, value)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickle (and deep-copy) through the constructor, so that copies are validated and read-only too."""
+        return (type(self), tuple(getattr(self, f.name) for f in dataclasses.fields(self)))
 
     def _validated(self) -> dict[str, Any]:
         out: dict[str, Any] = {}

@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import runpy
 import sys
-import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
@@ -92,7 +91,7 @@ def _train(args: list[str]) -> None:
             # rl_zoo3 does not declare); by then every trial is finished and stored.
             if not (_train_options(args).optimize_hyperparameters and "pandas" in str(error)):
                 raise
-            warnings.warn(f"The optimisation finished, but RL Zoo could not write its report: {error}", stacklevel=1)
+            print(f"{PROG} train: the optimisation finished, but RL Zoo could not write its report: {error}", file=sys.stderr)
 
 
 def _enjoy(args: list[str]) -> None:

@@ -34,19 +34,25 @@ def _as_bool(value: Any) -> bool:
     return bool(value)
 
 
-def run_settings(trial: optuna.Trial, additional_args: dict[str, Any]) -> tuple[bool, bool]:
+def run_settings(trial: optuna.Trial, additional_args: dict[str, Any]) -> tuple[bool | None, bool]:
     """Whether the run is online, and whether its observations are flat (``MlpPolicy``).
 
     :param trial: the trial being sampled
     :param additional_args: RL Zoo's ``additional_args``; ``online`` and ``policy`` keys win if present
-    :return: ``(online, flat_observations)``; without any information: online (IQLearn's default) and not flat
+    :return: ``(online, flat_observations)``. ``online`` is None when nothing tells (no ``online`` key, and the
+        study holds no saved hyperparameters); with saved hyperparameters but no ``online`` key it is IQLearn's
+        default, True. Observations count as flat only for a known ``MlpPolicy``.
     """
     known: dict[str, Any] = {}
     study = getattr(trial, "study", None)
     if study is not None:
         known.update(study.user_attrs)
     known.update({key: additional_args[key] for key in ("online", "policy") if key in additional_args})
-    online = _as_bool(known.get("online", True))
+    online: bool | None = None
+    if "online" in known:
+        online = _as_bool(known["online"])
+    elif "policy" in known:
+        online = True
     policy = known.get("policy")
     flat = (policy if isinstance(policy, str) else getattr(policy, "__name__", "")) == "MlpPolicy"
     return online, flat
@@ -56,8 +62,9 @@ def sample_iq_params(trial: optuna.Trial, n_actions: int, n_envs: int, additiona
     """Sampler for IQ-Learn hyperparameters.
 
     Learning rates (critic, and the actor's for ``Box`` actions), batch size, temperature ``ent_coef``,
-    divergence (``alpha_chi`` for chi^2), value term (only ``"expert"`` or ``"v0"`` offline) and target
-    network (``use_target_network``, then ``tau`` and ``target_update_interval``).
+    divergence (``alpha_chi`` for chi^2; ``"w1"`` only for flat observations), value term (``"mixture"`` only
+    when the run is known to be online) and target network (``use_target_network``, then ``tau`` and
+    ``target_update_interval``).
 
     :param trial: the Optuna trial
     :param n_actions: dimension of a ``Box`` action space, 0 for discrete actions
@@ -75,7 +82,7 @@ def sample_iq_params(trial: optuna.Trial, n_actions: int, n_envs: int, additiona
     params["divergence"] = trial.suggest_categorical("divergence", divergences)
     if params["divergence"] == "chi2":
         params["alpha_chi"] = trial.suggest_float("alpha_chi", 0.05, 5.0, log=True)
-    value_terms = ONLINE_VALUE_TERMS if online else OFFLINE_VALUE_TERMS
+    value_terms = ONLINE_VALUE_TERMS if online is True else OFFLINE_VALUE_TERMS
     params["value_term"] = trial.suggest_categorical("value_term", value_terms)
     params["use_target_network"] = trial.suggest_categorical("use_target_network", (True, False))
     if params["use_target_network"]:

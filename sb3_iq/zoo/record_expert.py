@@ -50,9 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--exp-id", help="Experiment ID (default: 0: latest, -1: no exp folder)", default=0, type=int)
     parser.add_argument("-o", "--output", help="Demo file to write (.npz)", type=str, required=True)
     parser.add_argument("--n-episodes", help="Number of episodes to record", default=50, type=int)
-    parser.add_argument(
-        "--min-return", help="Keep only the episodes whose return is at least this", default=None, type=float
-    )
+    parser.add_argument("--min-return", help="Keep only the episodes whose return is at least this", default=None, type=float)
     parser.add_argument(
         "--max-episodes",
         help="The most episodes rolled out to find --n-episodes good ones (default: max(100, 10 * n-episodes))",

@@ -372,6 +372,7 @@ BAD_FILES = {
     "truncated float": (_mutated(truncated=lambda a: a["truncated"].astype(float)), "field 'truncated': must be bool"),
     "string obs": (_mutated(obs=np.array(["a"] * 30)), "field 'obs': must hold numbers"),
     "ids decreasing": (_mutated(trajectory_ids=IDS[::-1].copy()), "field 'trajectory_ids': must start at 0"),
+    "ids back": (_mutated(trajectory_ids=np.where(IDS == 4, 1, IDS)), "field 'trajectory_ids': must be non-decreasing"),
     "ids jump": (_mutated(trajectory_ids=np.where(IDS > 2, IDS + 1, IDS)), "field 'trajectory_ids': must be non-decreasing"),
     "ids float": (_mutated(trajectory_ids=IDS.astype(float)), "field 'trajectory_ids': must be integers"),
     "ids too short": (_mutated(trajectory_ids=IDS[:-1]), "field 'trajectory_ids': has 29 entries"),
@@ -385,7 +386,7 @@ BAD_FILES = {
     ),
     "lengths count": (_mutated(trajectory_ids=IDS, episode_lengths=np.array(LENGTHS[:4])), "field 'episode_lengths'"),
     "lengths without ids": (_mutated(episode_lengths=np.array([7, 3, 10, 4, 7])), "field 'episode_lengths'"),
-    "lengths not ending": (
+    "end flag mid-trajectory": (
         _mutated(trajectory_ids=IDS, episode_lengths=np.array(LENGTHS), terminated=lambda a: np.roll(a["terminated"], -1)),
         "field 'terminated'",
     ),
@@ -398,7 +399,7 @@ BAD_FILES = {
         _mutated(obs=None, next_obs=None, **{"obs.a": np.zeros((30, 1)), "next_obs.b": np.zeros((30, 1))}),
         "field 'next_obs': has the keys",
     ),
-    "metadata key reserved": (_mutated(**{"bad key": np.array("x")}), "field 'metadata': invalid key"),
+    "metadata key invalid": (_mutated(**{"bad key": np.array("x")}), "field 'metadata': invalid key"),
     "object array": (_mutated(acts=np.array([None] * 30, dtype=object)), "cannot read"),
 }
 

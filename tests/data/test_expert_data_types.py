@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import pickle
 from typing import Any
 
 import numpy as np
@@ -56,6 +58,9 @@ def test_read_only_and_frozen() -> None:
     assert not data.episode_starts.flags.writeable
     with pytest.raises(dataclasses.FrozenInstanceError):
         data.obs = np.zeros((5, 2))  # type: ignore[misc]
+    for clone in (pickle.loads(pickle.dumps(data)), copy.deepcopy(data)):
+        assert not flat(clone.obs).flags.writeable
+        np.testing.assert_array_equal(clone.obs, data.obs)
     dict_data = ExpertData.from_transitions({"a": np.zeros((2, 1))}, np.zeros(2), {"a": np.ones((2, 1))}, [0, 1], [0, 0])
     assert isinstance(dict_data.obs, dict) and not dict_data.obs["a"].flags.writeable
 
