@@ -32,15 +32,14 @@ def _scaled_actions(acts: np.ndarray, action_space: spaces.Space) -> np.ndarray:
 class _ExpertBufferMixin:
     """Filling and initial-state access shared by the flat and the dict expert buffer."""
 
-    observation_space: spaces.Space
-    action_space: spaces.Space
     initial_observations: Any
 
     def _fill(self, expert_data: ExpertData) -> None:
         n = len(expert_data)
         buffer: Any = self
+        observation_space, action_space = buffer.observation_space, buffer.action_space
         # (N, *shape) -> (N, n_envs=1, *shape), the layout of SB3's buffers
-        if isinstance(self.observation_space, spaces.Dict):
+        if isinstance(observation_space, spaces.Dict):
             assert isinstance(expert_data.obs, dict) and isinstance(expert_data.next_obs, dict)
             for key in buffer.observations:
                 buffer.observations[key][:, 0] = expert_data.obs[key].reshape(n, *buffer.obs_shape[key])
@@ -51,8 +50,8 @@ class _ExpertBufferMixin:
             buffer.next_observations[:, 0] = np.asarray(expert_data.next_obs).reshape(n, *buffer.obs_shape)
             self.initial_observations = np.asarray(expert_data.initial_obs).copy()
         # (N, *act_shape) -> (N, 1, action_dim)
-        actions = _scaled_actions(np.asarray(expert_data.acts), self.action_space)
-        buffer.actions[:, 0] = actions.reshape(n, get_action_dim(self.action_space))
+        actions = _scaled_actions(np.asarray(expert_data.acts), action_space)
+        buffer.actions[:, 0] = actions.reshape(n, get_action_dim(action_space))
         # Only true terminations end the bootstrap; truncated rows stay non-terminal (timeouts stay 0).
         buffer.dones[:, 0] = expert_data.terminated.astype(np.float32)
         if expert_data.rews is not None:
@@ -92,7 +91,7 @@ def make_expert_buffer(
     :return: a full buffer of ``len(expert_data)`` transitions
     """
     expert_data.check_spaces(observation_space, action_space)
-    buffer_class = ExpertDictReplayBuffer if isinstance(observation_space, spaces.Dict) else ExpertReplayBuffer
+    buffer_class: Any = ExpertDictReplayBuffer if isinstance(observation_space, spaces.Dict) else ExpertReplayBuffer
     buffer = buffer_class(
         len(expert_data),
         observation_space,

@@ -19,11 +19,12 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
-from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.policies import BasePolicy, ContinuousCritic
 from stable_baselines3.common.preprocessing import is_image_space
 from stable_baselines3.common.save_util import load_from_zip_file
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, ReplayBufferSamples, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, Schedule
 from stable_baselines3.common.utils import FloatSchedule, get_parameters_by_name, polyak_update, update_learning_rate
+from stable_baselines3.sac.policies import Actor, SACPolicy
 
 from sb3_iq.data import ExpertData
 from sb3_iq.iq import losses
@@ -156,12 +157,14 @@ def _channel_first_like(data: ExpertData, observation_space: spaces.Space) -> Ex
     """
 
     def transpose(obs: np.ndarray, space: spaces.Space) -> np.ndarray:
-        if is_image_space(space, check_channels=False) and obs.shape[1:] != space.shape:
-            # (N, H, W, C) -> (N, C, H, W)
-            if obs.ndim == 4 and obs.shape[1:] == (space.shape[1], space.shape[2], space.shape[0]):
-                return np.transpose(obs, (0, 3, 1, 2))
+        shape = space.shape or ()
+        channel_last = obs.ndim == 4 and len(shape) == 3 and obs.shape[1:] == (shape[1], shape[2], shape[0])
+        if is_image_space(space, check_channels=False) and obs.shape[1:] != shape and channel_last:
+            return np.transpose(obs, (0, 3, 1, 2))  # (N, H, W, C) -> (N, C, H, W)
         return obs
 
+    obs: np.ndarray | dict[str, np.ndarray]
+    next_obs: np.ndarray | dict[str, np.ndarray]
     if isinstance(observation_space, spaces.Dict):
         assert isinstance(data.obs, dict) and isinstance(data.next_obs, dict)
         obs = {key: transpose(value, observation_space[key]) for key, value in data.obs.items()}
@@ -172,6 +175,10 @@ def _channel_first_like(data: ExpertData, observation_space: spaces.Space) -> Ex
         obs, next_obs = transpose(data.obs, observation_space), transpose(data.next_obs, observation_space)
         changed = obs is not data.obs
     return dataclasses.replace(data, obs=obs, next_obs=next_obs) if changed else data
+
+
+class NonFiniteLossError(ValueError):
+    """A loss term became NaN or infinite (a ``ValueError``, so that RL Zoo's Optuna objective prunes the trial)."""
 
 
 class _OfflineProgressBar(ProgressBarCallback):
@@ -340,7 +347,9 @@ class IQLearn(OffPolicyAlgorithm):
         elif env is None:
             self.observation_space, self.action_space = _spaces_from(None, expert_data, observation_space, action_space)
             self.n_envs = 1
-        self.actor_learning_rate = actor_learning_rate if actor_learning_rate is not None else defaults.get("actor_learning_rate")
+        self.actor_learning_rate = (
+            actor_learning_rate if actor_learning_rate is not None else defaults.get("actor_learning_rate")
+        )
         self.expert_data = expert_data
         self.n_expert_trajectories = n_expert_trajectories
         self.expert_subsample = expert_subsample
@@ -453,7 +462,9 @@ class IQLearn(OffPolicyAlgorithm):
             trajectories; ``n_expert_trajectories`` and ``expert_subsample`` apply
         """
         seed = self.seed if self.seed is not None else 0
-        data = _channel_first_like(load_expert_data(expert_data, self.n_expert_trajectories, self.expert_subsample, seed), self.observation_space)
+        data = _channel_first_like(
+            load_expert_data(expert_data, self.n_expert_trajectories, self.expert_subsample, seed), self.observation_space
+        )
         self.expert_data = expert_data
         self.expert_buffer = make_expert_buffer(data, self.observation_space, self.action_space, device=self.device)
 
@@ -536,7 +547,9 @@ class IQLearn(OffPolicyAlgorithm):
         import time
 
         time_elapsed = max((time.time_ns() - self.start_time) / 1e9, sys.float_info.epsilon)
-        self.logger.record("time/gradient_steps_per_second", int((self.num_timesteps - self._num_timesteps_at_start) / time_elapsed))
+        self.logger.record(
+            "time/gradient_steps_per_second", int((self.num_timesteps - self._num_timesteps_at_start) / time_elapsed)
+        )
         self.logger.record("time/time_elapsed", int(time_elapsed), exclude="tensorboard")
         self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
         self.logger.dump(step=self.num_timesteps)
@@ -597,7 +610,7 @@ class IQLearn(OffPolicyAlgorithm):
             terms["value_loss"] = losses.value_difference_term(
                 values[rows], next_values[rows], batch.terminated[rows], self.gamma
             )
-        terms["loss"] = sum(terms.values())  # type: ignore[assignment]
+        terms["loss"] = th.stack(list(terms.values())).sum()
         # Diagnostics (detached): mean Q, implicit reward and V on each source
         terms["q_expert"] = q_sa[:n].detach().mean()
         terms["reward_expert"] = expert_reward.detach().mean()
@@ -637,7 +650,7 @@ class IQLearn(OffPolicyAlgorithm):
     def _check_finite(self, names: list[str], values: list[float], gradient_step: int) -> None:
         bad = [name for name, value in zip(names, values, strict=True) if not math.isfinite(value)]
         if bad:
-            raise RuntimeError(
+            raise NonFiniteLossError(
                 f"IQLearn: non-finite {', '.join(bad)} at gradient step {self._n_updates + gradient_step} "
                 f"(timestep {self.num_timesteps}); values: "
                 + ", ".join(f"{name}={value}" for name, value in zip(names, values, strict=True))
@@ -778,7 +791,9 @@ class IQLearnSoftQ(IQLearn):
             values = losses.soft_value_discrete(q_s, temperature)  # (2B,)
             if self.use_target_network:
                 with th.no_grad():
-                    next_values = losses.soft_value_discrete(self.policy.q_values(batch.next_observations, target=True), temperature)
+                    next_values = losses.soft_value_discrete(
+                        self.policy.q_values(batch.next_observations, target=True), temperature
+                    )
             else:
                 next_values = losses.soft_value_discrete(q_all[n_rows : 2 * n_rows], temperature)
             initial_values = None
@@ -797,7 +812,7 @@ class IQLearnSoftQ(IQLearn):
                 # Entropy of softmax(Q / alpha) at the batch states; SAC-discrete's temperature step.
                 log_pi = th.log_softmax(q_s.detach() / temperature, dim=1)
                 entropy = -(log_pi.exp() * log_pi).sum(dim=1)
-                terms["ent_coef_loss"] = losses.temperature_loss(self.log_ent_coef, -entropy, self.target_entropy)
+                terms["ent_coef_loss"] = losses.temperature_loss(self.log_ent_coef, -entropy, float(self.target_entropy))
             terms["ent_coef"] = temperature
             names = list(terms)
             values_logged = th.stack([terms[name].detach().reshape(()) for name in names]).tolist()
@@ -839,6 +854,10 @@ class IQLearnSAC(IQLearn):
     """IQ-Learn for continuous actions: SAC-style actor-critic (Section 4.2). See :class:`IQLearn`."""
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = SAC_POLICY_ALIASES  # type: ignore[assignment]
+    policy: SACPolicy
+    actor: Actor
+    critic: ContinuousCritic
+    critic_target: ContinuousCritic
     variant_defaults: ClassVar[dict[str, Any]] = dict(
         action_space_class=spaces.Box,
         learning_rate=3e-4,
@@ -860,9 +879,9 @@ class IQLearnSAC(IQLearn):
         return float(-np.prod(self.action_space.shape))  # type: ignore[arg-type]
 
     def _create_aliases(self) -> None:
-        self.actor = self.policy.actor  # type: ignore[attr-defined]
-        self.critic = self.policy.critic  # type: ignore[attr-defined]
-        self.critic_target = self.policy.critic_target  # type: ignore[attr-defined]
+        self.actor = self.policy.actor
+        self.critic = self.policy.critic
+        self.critic_target = self.policy.critic_target
         self.batch_norm_stats = get_parameters_by_name(self.critic, ["running_"])
         self.batch_norm_stats_target = get_parameters_by_name(self.critic_target, ["running_"])
         self.q_bound = math.inf
@@ -934,8 +953,8 @@ class IQLearnSAC(IQLearn):
                 )
                 for i in range(q_all.shape[0])
             ]
-            terms = {name: sum(t[name] for t in per_critic) / len(per_critic) for name in per_critic[0]}
-            critic_loss = sum(t["loss"] for t in per_critic)
+            terms = {name: th.stack([t[name] for t in per_critic]).mean() for name in per_critic[0]}
+            critic_loss = th.stack([t["loss"] for t in per_critic]).sum()
             assert isinstance(critic_loss, th.Tensor)
             if self.divergence == "w1":
                 terms["gp_loss"] = self._gradient_penalty(batch, lambda obs, act: self._critic_q(obs, act).sum(dim=0))
@@ -945,7 +964,7 @@ class IQLearnSAC(IQLearn):
             actor_loss = (temperature * log_prob_s - q_pi.min(dim=0).values).mean()
             terms["actor_loss"] = actor_loss
             if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
-                terms["ent_coef_loss"] = losses.temperature_loss(self.log_ent_coef, log_prob_s, self.target_entropy)
+                terms["ent_coef_loss"] = losses.temperature_loss(self.log_ent_coef, log_prob_s, float(self.target_entropy))
             terms["ent_coef"] = temperature
             names = list(terms)
             values_logged = th.stack([terms[name].detach().reshape(()) for name in names]).tolist()
@@ -1004,4 +1023,4 @@ def _variant_for(action_space: spaces.Space) -> type[IQLearn]:
     raise ValueError(f"IQLearn supports Discrete and Box action spaces, not {action_space}")
 
 
-__all__ = ["IQLearn", "IQLearnSAC", "IQLearnSoftQ", "load_expert_data"]
+__all__ = ["IQLearn", "IQLearnSAC", "IQLearnSoftQ", "NonFiniteLossError", "load_expert_data"]

@@ -57,9 +57,7 @@ def soft_value_continuous(q_values: th.Tensor, log_prob: th.Tensor, temperature:
     return q_values - temperature * log_prob
 
 
-def implicit_reward(
-    q_values: th.Tensor, next_values: th.Tensor, terminated: th.Tensor, gamma: float
-) -> th.Tensor:
+def implicit_reward(q_values: th.Tensor, next_values: th.Tensor, terminated: th.Tensor, gamma: float) -> th.Tensor:
     """Implicit reward of a transition (Eq. 11): ``r(s, a, s') = Q(s, a) - gamma * V(s')``.
 
     ``V(s') = 0`` after a true terminal state only: time-limit truncations are not terminal, so their

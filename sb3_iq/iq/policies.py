@@ -114,7 +114,9 @@ class CnnSoftQPolicy(SoftQPolicy):
         features_extractor_class: type[BaseFeaturesExtractor] = NatureCNN,
         **kwargs: Any,
     ) -> None:
-        super().__init__(observation_space, action_space, lr_schedule, net_arch, activation_fn, features_extractor_class, **kwargs)
+        super().__init__(
+            observation_space, action_space, lr_schedule, net_arch, activation_fn, features_extractor_class, **kwargs
+        )
 
 
 class MultiInputSoftQPolicy(SoftQPolicy):
@@ -130,7 +132,9 @@ class MultiInputSoftQPolicy(SoftQPolicy):
         features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor,
         **kwargs: Any,
     ) -> None:
-        super().__init__(observation_space, action_space, lr_schedule, net_arch, activation_fn, features_extractor_class, **kwargs)
+        super().__init__(
+            observation_space, action_space, lr_schedule, net_arch, activation_fn, features_extractor_class, **kwargs
+        )
 
 
 SOFT_Q_POLICY_ALIASES: dict[str, type] = {

@@ -23,11 +23,12 @@ from typing import Any
 
 import numpy as np
 import torch as th
+from gymnasium import spaces
 from huggingface_sb3 import EnvironmentName
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.preprocessing import is_image_space, is_image_space_channels_first
 from stable_baselines3.common.utils import set_random_seed
-from stable_baselines3.common.vec_env import VecEnv, VecNormalize, VecTransposeImage, is_vecenv_wrapped
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize, VecTransposeImage
 
 from sb3_iq.data import ExpertData
 from sb3_iq.zoo import register
@@ -164,7 +165,7 @@ def record_expert(argv: list[str] | None = None) -> ExpertData:
     _frozen_vec_normalize(env)
     # RL Zoo's training envs are channel-first (ExperimentManager.create_envs); create_test_env's are not.
     space = env.observation_space
-    if is_image_space(space) and not is_image_space_channels_first(space) and not is_vecenv_wrapped(env, VecTransposeImage):  # type: ignore[arg-type]
+    if isinstance(space, spaces.Box) and is_image_space(space) and not is_image_space_channels_first(space):
         env = VecTransposeImage(env)
 
     algo_class = ALGOS[args.algo]
@@ -175,13 +176,12 @@ def record_expert(argv: list[str] | None = None) -> ExpertData:
         if "optimize_memory_usage" in hyperparams:
             kwargs["optimize_memory_usage"] = False
     custom_objects = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
-    model = algo_class.load(model_path, env=env, custom_objects=custom_objects, device=args.device, **kwargs)
-
     is_atari = ExperimentManager.is_atari(env_name.gym_id)
     is_minigrid = ExperimentManager.is_minigrid(env_name.gym_id)
     # Deterministic by default except for Atari and MiniGrid, as in RL Zoo's enjoy.
     deterministic = not (args.stochastic or ((is_atari or is_minigrid) and not args.deterministic))
     try:
+        model = algo_class.load(model_path, env=env, custom_objects=custom_objects, device=args.device, **kwargs)
         data = ExpertData.collect(
             model,
             env,

@@ -37,5 +37,3 @@ def make_env(kind: str, discrete: bool) -> gym.Env:
 
 def random_demos(env: gym.Env, n_episodes: int = 3, seed: int = 0) -> ExpertData:
     return ExpertData.collect(RandomPolicy(env.action_space, seed), env, n_episodes, seed=seed)
-
-

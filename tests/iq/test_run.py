@@ -6,13 +6,14 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
-from tests.iq.demos import make_env, random_demos
 from stable_baselines3.common.callbacks import EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import IdentityEnvMultiBinary
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_iq import IQLearn, IQLearnSAC, IQLearnSoftQ
+from sb3_iq.iq.iq_learn import NonFiniteLossError
+from tests.iq.demos import make_env, random_demos
 
 POLICIES = {"mlp": "MlpPolicy", "cnn": "CnnPolicy", "multi": "MultiInputPolicy"}
 TINY = dict(net_arch=[16, 16])
@@ -208,7 +209,7 @@ def test_non_finite_loss_names_term_and_step(cartpole_demos):
     model.learn(5)
     with th.no_grad():
         next(model.policy.q_net.parameters()).fill_(float("nan"))
-    with pytest.raises(RuntimeError, match=r"non-finite .*loss.* at gradient step 5"):
+    with pytest.raises(NonFiniteLossError, match=r"non-finite .*loss.* at gradient step 5"):
         model.learn(5, reset_num_timesteps=False)
 
 

@@ -14,7 +14,8 @@ TINY = dict(net_arch=[16, 16])
 
 
 @pytest.mark.parametrize(
-    "env_id, demos_name, variant", [("CartPole-v1", "cartpole_demos", IQLearnSoftQ), ("Pendulum-v1", "pendulum_demos", IQLearnSAC)]
+    "env_id, demos_name, variant",
+    [("CartPole-v1", "cartpole_demos", IQLearnSoftQ), ("Pendulum-v1", "pendulum_demos", IQLearnSAC)],
 )
 @pytest.mark.parametrize("ent_coef", [0.01, "auto"])
 def test_round_trip(env_id, demos_name, variant, ent_coef, request, tmp_path):
