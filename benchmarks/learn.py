@@ -51,20 +51,34 @@ class Task:
     subsample: int
     budget: int  # gradient steps offline, env steps online
     target: float  # what the issue asks of the final policy (a return, or a normalised score if normalised)
-    random_return: float
     normalised: bool = False
     kwargs: dict[str, Any] = field(default_factory=dict)
 
 
-# Random-policy returns: the paper's for the offline tasks (Fig. 2); Pendulum's is measured by --random.
 TASKS: dict[str, Task] = {
-    "cartpole-offline": Task("CartPole-v1", False, 1, 20, 20_000, 475.0, 24.0),
-    "acrobot-offline": Task("Acrobot-v1", False, 1, 5, 50_000, -80.0, -500.0),
-    "lunarlander-offline": Task("LunarLander-v3", False, 1, 5, 100_000, 200.0, -190.0),
-    "lunarlander-offline-3": Task("LunarLander-v3", False, 3, 5, 100_000, 250.0, -190.0),
-    "pendulum-online": Task("Pendulum-v1", True, 3, 1, 20_000, 0.9, -1230.0, normalised=True),
-    "hopper-online": Task("Hopper-v5", True, 1, 1, 300_000, 0.9, 18.0, normalised=True),
+    "cartpole-offline": Task("CartPole-v1", False, 1, 20, 20_000, 475.0),
+    "acrobot-offline": Task("Acrobot-v1", False, 1, 5, 50_000, -80.0),
+    "lunarlander-offline": Task("LunarLander-v3", False, 1, 5, 100_000, 200.0),
+    "lunarlander-offline-3": Task("LunarLander-v3", False, 3, 5, 100_000, 250.0),
+    "pendulum-online": Task("Pendulum-v1", True, 3, 1, 20_000, 0.9, normalised=True),
+    "hopper-online": Task("Hopper-v5", True, 1, 1, 300_000, 0.9, normalised=True),
 }
+
+
+def random_policy_return(env_id: str, n_episodes: int, seed: int) -> float:
+    """Mean return of the uniform random policy (score 0 of the normalised score)."""
+    env = gym.make(env_id)
+    env.action_space.seed(seed)
+    returns = []
+    for episode in range(n_episodes):
+        env.reset(seed=seed + episode)
+        total, done = 0.0, False
+        while not done:
+            _, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+            total += float(reward)
+            done = terminated or truncated
+        returns.append(total)
+    return float(np.mean(returns))
 
 
 def parse_overrides(items: list[str]) -> dict[str, Any]:
@@ -93,7 +107,8 @@ def run(task_name: str, seed: int, overrides: dict[str, Any], eval_episodes: int
     eval_env = Monitor(gym.make(task.env_id))
     eval_env.reset(seed=10_000 + seed)
     mean_return, std_return = evaluate_policy(model, eval_env, n_eval_episodes=eval_episodes, deterministic=True)
-    score = (mean_return - task.random_return) / (expert_return - task.random_return)
+    random_return = random_policy_return(task.env_id, eval_episodes, seed=20_000 + seed)
+    score = (mean_return - random_return) / (expert_return - random_return)
     return dict(
         task=task_name,
         seed=seed,
@@ -102,6 +117,7 @@ def run(task_name: str, seed: int, overrides: dict[str, Any], eval_episodes: int
         std_return=float(std_return),
         normalised_score=float(score),
         expert_return=expert_return,
+        random_return=random_return,
         demo_returns=[float(r) for r in (demos.episode_returns if demos.episode_returns is not None else [])],
         demo_transitions=len(demos),
         budget=task.budget,

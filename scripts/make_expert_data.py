@@ -19,13 +19,18 @@ newest checkpoint when CPU time runs out (the manifest then says how many steps 
 from __future__ import annotations
 
 import argparse
+import json
 import subprocess
 import sys
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 REPO = Path(__file__).resolve().parents[1]
 LOG_FOLDER = REPO / "logs" / "experts"
+MANIFEST = REPO / "expert_data" / "manifest.json"
 
 
 @dataclass(frozen=True)
@@ -96,6 +101,75 @@ def record(env_id: str, spec: ExpertSpec, checkpoint: int | None = None) -> None
         cmd += ["--load-checkpoint", str(checkpoint)]
     print("+", " ".join(cmd), flush=True)
     subprocess.run(cmd, check=True, cwd=REPO)
+    update_manifest(env_id, spec, checkpoint)
+
+
+def trained_steps(model_path: Path) -> int:
+    """``num_timesteps`` stored in an SB3 model zip (read from its JSON, without loading the model)."""
+    with zipfile.ZipFile(model_path) as archive:
+        return int(json.loads(archive.read("data"))["num_timesteps"])
+
+
+def update_manifest(env_id: str, spec: ExpertSpec, checkpoint: int | None) -> None:
+    """Record how ``expert_data/<env_id>.npz`` was made in ``manifest.json`` and rewrite the README table."""
+    from sb3_iq import ExpertData
+
+    path = REPO / "expert_data" / f"{env_id}.npz"
+    data = ExpertData.load(path)
+    folder = run_folder(env_id, spec)
+    model_path = folder / (f"rl_model_{checkpoint}_steps.zip" if checkpoint is not None else f"{env_id}.zip")
+    returns = np.asarray(data.episode_returns)
+    manifest = json.loads(MANIFEST.read_text()) if MANIFEST.exists() else {}
+    command = f"python scripts/make_expert_data.py {env_id}"
+    if checkpoint is not None:
+        command = f"python scripts/make_expert_data.py {env_id} --stage train && " + f"{command} --stage record --checkpoint {checkpoint}"
+    manifest[env_id] = dict(
+        algo=spec.algo,
+        training_steps=trained_steps(model_path),
+        seed=spec.seed,
+        hyperparameters=spec.conf_file or f"rl_zoo3 {spec.algo}.yml",
+        mean_return=round(float(returns.mean()), 2),
+        std_return=round(float(returns.std()), 2),
+        trajectories=data.n_trajectories,
+        transitions=len(data),
+        truncated_episodes=int(np.asarray(data.truncated).sum()),
+        file_bytes=path.stat().st_size,
+        command=command,
+    )
+    MANIFEST.write_text(json.dumps(dict(sorted(manifest.items())), indent=2) + "\n")
+    write_readme(manifest)
+
+
+def write_readme(manifest: dict) -> None:
+    lines = [
+        "# Shipped expert demonstrations",
+        "",
+        "Native `ExpertData` files (`.npz`, schema in [`docs/data_format.md`](../docs/data_format.md)), recorded with",
+        "`python -m sb3_iq.zoo record-expert ... --deterministic` from experts trained on these machines with RL Zoo's",
+        "hyperparameters (the model hub RL Zoo downloads pretrained agents from is unreachable here). Returns are the",
+        "undiscounted returns of the recorded episodes. This table is written by `scripts/make_expert_data.py` from",
+        "`manifest.json`; each row's command regenerates its file (training the expert first when it is not in `logs/experts`).",
+        "",
+        "| env | expert | training steps | seed | return (mean +- std) | trajectories | transitions | time-limit ends | size | command |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for env_id, m in sorted(manifest.items()):
+        lines.append(
+            f"| {env_id} | {m['algo'].upper()} ({m['hyperparameters']}) | {m['training_steps']:,} | {m['seed']} "
+            f"| {m['mean_return']:.1f} +- {m['std_return']:.1f} | {m['trajectories']} | {m['transitions']:,} "
+            f"| {m['truncated_episodes']} | {m['file_bytes'] / 1e6:.2f} MB | `{m['command']}` |"
+        )
+    (REPO / "expert_data" / "README.md").write_text("\n".join(lines) + "\n" + NOTES)
+
+
+NOTES = """
+Notes:
+- CartPole's expert is DQN, as the paper's offline experts were (Appendix D.1.1): a PPO expert recorded first
+  balanced the pole so tightly that its states spanned about 1e-3 in velocity, and IQ-Learn (like BC) could not
+  generalise from one subsampled demonstration of it.
+- MuJoCo experts are SAC with RL Zoo's `-v4` settings copied to the `-v5` ids (`hyperparams/experts/sac.yml`); where
+  the training steps are below RL Zoo's 1M, CPU time ran out and the demos come from the newest checkpoint.
+"""
 
 
 def main() -> None:

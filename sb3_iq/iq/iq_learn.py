@@ -367,6 +367,7 @@ class IQLearn(OffPolicyAlgorithm):
         )
         self.lambda_gp = lambda_gp
         self.expert_buffer = None
+        self._train_history: dict[str, list[float]] = {}
         self.log_ent_coef: th.Tensor | None = None
         self.ent_coef_optimizer: th.optim.Adam | None = None
         self._validate_options()
@@ -470,7 +471,16 @@ class IQLearn(OffPolicyAlgorithm):
 
     def _excluded_save_params(self) -> list[str]:
         # The demonstrations are data, not model: they are not pickled into the zip.
-        excluded = ["expert_data", "expert_buffer", "actor", "critic", "critic_target", "q_net", "q_net_target"]
+        excluded = [
+            "expert_data",
+            "expert_buffer",
+            "_train_history",
+            "actor",
+            "critic",
+            "critic_target",
+            "q_net",
+            "q_net_target",
+        ]
         return [*super()._excluded_save_params(), *excluded]
 
     # ------------------------------------------------------------------ learning
@@ -539,6 +549,8 @@ class IQLearn(OffPolicyAlgorithm):
                 break
             if log_every > 0 and self.num_timesteps % log_every == 0:
                 self._dump_offline_logs()
+        if self._train_history:
+            self._flush_train_logs()
         callback.on_training_end()
         return self
 
@@ -657,10 +669,19 @@ class IQLearn(OffPolicyAlgorithm):
                 + ". Lower the learning rate, raise alpha_chi or ent_coef, or use a target network."
             )
 
-    def _record_logs(self, history: dict[str, list[float]]) -> None:
+    def _flush_train_logs(self) -> None:
+        """Record the means of the values logged since the last flush (online: every ``train()``; offline: every dump)."""
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        for name, values in history.items():
+        for name, values in self._train_history.items():
             self.logger.record(f"train/{name}", float(np.mean(values)))
+        self._train_history = {}
+
+    def _end_train(self, gradient_steps: int) -> None:
+        self._n_updates += gradient_steps
+        # Offline, train() runs one gradient step per callback step: recording every step would cost more than
+        # the step itself, so the values are averaged until the next dump.
+        if self.online:
+            self._flush_train_logs()
 
     # ------------------------------------------------------------------ reward recovery
     def recover_reward(
@@ -774,7 +795,7 @@ class IQLearnSoftQ(IQLearn):
         if self.ent_coef_optimizer is not None:
             optimizers.append(self.ent_coef_optimizer)
         self._update_learning_rate(optimizers)
-        history: dict[str, list[float]] = {}
+        history = self._train_history
         needs_initial = self.value_term == "v0"
         for gradient_step in range(gradient_steps):
             batch = self._sample_batch(batch_size)
@@ -833,8 +854,7 @@ class IQLearnSoftQ(IQLearn):
             if self.use_target_network and (self._n_updates + gradient_step + 1) % self.target_update_interval == 0:
                 polyak_update(self.q_net.parameters(), self.q_net_target.parameters(), self.tau)
                 polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
-        self._n_updates += gradient_steps
-        self._record_logs(history)
+        self._end_train(gradient_steps)
 
     def _q_and_next_value(self, obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
         temperature = self._current_temperature()
@@ -907,7 +927,7 @@ class IQLearnSAC(IQLearn):
             self.logger.record("train/actor_learning_rate", lr)
         critic_params = [p for group in self.critic.optimizer.param_groups for p in group["params"]]
         actor_params = [p for group in self.actor.optimizer.param_groups for p in group["params"]]
-        history: dict[str, list[float]] = {}
+        history = self._train_history
         for gradient_step in range(gradient_steps):
             batch = self._sample_batch(batch_size)
             temperature = self._current_temperature()
@@ -991,8 +1011,7 @@ class IQLearnSAC(IQLearn):
             if self.use_target_network and (self._n_updates + gradient_step + 1) % self.target_update_interval == 0:
                 polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
                 polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
-        self._n_updates += gradient_steps
-        self._record_logs(history)
+        self._end_train(gradient_steps)
 
     def _q_and_next_value(
         self, obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs, n_action_samples: int = 16
