@@ -48,6 +48,18 @@ def time_train(model: Any, steps: int, batch_size: int, repeats: int) -> float:
     return best
 
 
+def row(env_id: str, baseline: str, base: float, base_double: float, iq: float) -> dict[str, Any]:
+    return dict(
+        env=env_id,
+        baseline=baseline,
+        baseline_s=base,
+        baseline_double_batch_s=base_double,
+        iq_s=iq,
+        ratio=iq / base,
+        ratio_same_samples=iq / base_double,
+    )
+
+
 def random_demos(env_id: str, n_episodes: int, seed: int) -> ExpertData:
     class RandomPolicy:
         def __init__(self, space: gym.Space) -> None:
@@ -78,8 +90,9 @@ def main() -> None:
     for model in (sac, iq):
         fill(model, 2000)
     sac_time = time_train(sac, args.steps, 256, args.repeats)
+    sac_double = time_train(sac, args.steps, 512, args.repeats)
     iq_time = time_train(iq, args.steps, 256, args.repeats)
-    rows.append(dict(env=args.continuous_env, baseline="SAC", baseline_s=sac_time, iq_s=iq_time, ratio=iq_time / sac_time))
+    rows.append(row(args.continuous_env, "SAC", sac_time, sac_double, iq_time))
 
     # Discrete: DQN vs IQLearn (soft-Q), 2 x 64 network, batch 32 per source, target network on both.
     kwargs = dict(batch_size=32, policy_kwargs=dict(net_arch=[64, 64]), seed=0, device="cpu", target_update_interval=4)
@@ -89,12 +102,18 @@ def main() -> None:
     for model in (dqn, iq):
         fill(model, 2000)
     dqn_time = time_train(dqn, args.steps, 32, args.repeats)
+    dqn_double = time_train(dqn, args.steps, 64, args.repeats)
     iq_time = time_train(iq, args.steps, 32, args.repeats)
-    rows.append(dict(env=args.discrete_env, baseline="DQN", baseline_s=dqn_time, iq_s=iq_time, ratio=iq_time / dqn_time))
+    rows.append(row(args.discrete_env, "DQN", dqn_time, dqn_double, iq_time))
 
-    print(f"{'env':16s} {'baseline':8s} {'baseline s/step':>16s} {'IQLearn s/step':>15s} {'ratio':>6s}")
-    for row in rows:
-        print(f"{row['env']:16s} {row['baseline']:8s} {row['baseline_s']:16.5f} {row['iq_s']:15.5f} {row['ratio']:6.2f}")
+    print("seconds per gradient step; IQLearn samples B expert + B agent transitions, the baseline B (or 2B)")
+    header = f"{'env':16s} {'baseline':8s} {'base, B':>10s} {'base, 2B':>10s} {'IQ, B+B':>10s} {'IQ/base B':>10s} {'IQ/base 2B':>11s}"
+    print(header)
+    for r in rows:
+        print(
+            f"{r['env']:16s} {r['baseline']:8s} {r['baseline_s']:10.5f} {r['baseline_double_batch_s']:10.5f} {r['iq_s']:10.5f}"
+            f" {r['ratio']:10.2f} {r['ratio_same_samples']:11.2f}"
+        )
     RESULTS.mkdir(exist_ok=True)
     meta = dict(
         command="python benchmarks/throughput.py " + " ".join(f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items()),

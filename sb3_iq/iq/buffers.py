@@ -16,6 +16,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
 from stable_baselines3.common.preprocessing import get_action_dim
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_iq.data import ExpertData
@@ -33,6 +34,7 @@ class _ExpertBufferMixin:
     """Filling and initial-state access shared by the flat and the dict expert buffer."""
 
     initial_observations: Any
+    _tensors: ReplayBufferSamples | None = None
 
     def _fill(self, expert_data: ExpertData) -> None:
         n = len(expert_data)
@@ -58,6 +60,26 @@ class _ExpertBufferMixin:
             buffer.rewards[:, 0] = expert_data.rews
         buffer.full = True
         buffer.pos = 0
+
+    def sample(self, batch_size: int, env: VecNormalize | None = None) -> Any:
+        """SB3's ``sample``; without ``VecNormalize`` it indexes tensors made once, since the data never changes.
+
+        The indices come from NumPy's global generator, as SB3's buffers draw theirs, so seeding is unchanged.
+        """
+        buffer: Any = self
+        if env is not None or isinstance(self.observation_space, spaces.Dict):  # type: ignore[attr-defined]
+            return super().sample(batch_size, env=env)  # type: ignore[misc]
+        if getattr(self, "_tensors", None) is None:
+            # (N, 1, ...) -> (N, ...) tensors on the buffer's device; dones are the demos' true terminations
+            self._tensors = ReplayBufferSamples(
+                observations=buffer.to_torch(buffer.observations[:, 0]),
+                actions=buffer.to_torch(buffer.actions[:, 0]),
+                next_observations=buffer.to_torch(buffer.next_observations[:, 0]),
+                dones=buffer.to_torch(buffer.dones[:, 0:1]),
+                rewards=buffer.to_torch(buffer.rewards[:, 0:1]),
+            )
+        indices = th.as_tensor(np.random.randint(0, buffer.buffer_size, size=batch_size), device=buffer.device)
+        return ReplayBufferSamples(*(field[indices] for field in self._tensors[:5]))
 
     def sample_initial_observations(self, env: VecNormalize | None = None) -> th.Tensor | dict[str, th.Tensor]:
         """All the expert trajectories' first observations, normalised like samples, as tensors."""

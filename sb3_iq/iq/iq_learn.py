@@ -204,7 +204,8 @@ class IQLearn(OffPolicyAlgorithm):
       the actor taking the SAC step towards ``exp(Q/alpha)`` (Lemma A.4).
 
     Defaults left as ``None`` are filled per variant from the authors' reported settings (Appendix D):
-    soft-Q: critic lr 1e-4, batch 32 per source, hard target copy every 4 updates (used online only);
+    soft-Q: critic lr 1e-4, batch 32 per source, hard target copy every 4 updates (the authors use none offline;
+    here it is on: it made offline CartPole stable);
     SAC-style: critic lr 3e-4, actor lr 3e-5, batch 256 per source, soft targets with tau 0.005.
     Both: fixed temperature 0.01, chi^2 divergence with alpha_chi 0.5, value term "mixture" and chi^2
     on expert and agent samples online, "expert" and chi^2 on expert samples offline.
@@ -760,11 +761,11 @@ class IQLearnSoftQ(IQLearn):
         action_space_class=spaces.Discrete,
         learning_rate=1e-4,
         batch_size=32,
-        # Hard copies every 4 updates (Appendix D); the authors use no target network offline
-        # ("use_target_network": None means "when online").
+        # Hard copies every 4 updates (Appendix D). The authors use no target network offline; here it is on
+        # offline too: on CartPole from one demo it lifts the final score from 406 +- 72 to 500 (docs/benchmarks.md).
         tau=1.0,
         target_update_interval=4,
-        use_target_network=None,
+        use_target_network=True,
     )
     policy: SoftQPolicy
 
@@ -932,25 +933,28 @@ class IQLearnSAC(IQLearn):
             batch = self._sample_batch(batch_size)
             temperature = self._current_temperature()
             n_rows = batch.actions.shape[0]
-            # The actor is sampled once per state, over [s; s'] (and s0 for "v0"), and reused everywhere.
-            actor_inputs = _cat_obs(batch.observations, batch.next_observations)
-            if self.value_term == "v0":
-                actor_inputs = _cat_obs(actor_inputs, self._initial_observations())
-            actions_pi, log_prob = self.actor.action_log_prob(actor_inputs)  # (rows, act_dim), (rows,)
-            pi_s, log_prob_s = actions_pi[:n_rows], log_prob[:n_rows]
-            pi_next, log_prob_next = actions_pi[n_rows : 2 * n_rows], log_prob[n_rows : 2 * n_rows]
-            # One critic forward over [(s, a); (s, a~pi); (s', a'~pi); (s0, a0~pi)] (without a target network).
-            critic_obs = _cat_obs(batch.observations, batch.observations)
-            critic_actions = [batch.actions, pi_s]
-            if not self.use_target_network:
-                critic_obs = _cat_obs(critic_obs, batch.next_observations)
-                critic_actions.append(pi_next)
+            # The actor is sampled once per state and its actions reused: with gradient at s (V(s) and the actor
+            # loss), without at s' and s0, whose actions only enter the critic's loss as data.
+            pi_s, log_prob_s = self.actor.action_log_prob(batch.observations)  # (2B, act_dim), (2B,)
+            other_obs = batch.next_observations
             if self.value_term == "v0":
                 initial_obs = self._initial_observations()
-                critic_obs = _cat_obs(critic_obs, initial_obs)
-                critic_actions.append(actions_pi[2 * n_rows :])
-            q_all = self._critic_q(critic_obs, th.cat(critic_actions, dim=0))  # (n_critics, rows)
-            q_sa, q_pi = q_all[:, :n_rows], q_all[:, n_rows : 2 * n_rows]
+                other_obs = _cat_obs(other_obs, initial_obs)
+            with th.no_grad():
+                other_actions, other_log_prob = self.actor.action_log_prob(other_obs)
+            pi_next, log_prob_next = other_actions[:n_rows], other_log_prob[:n_rows]
+            # Q(s, a~pi), shared by V(s) in the critic's loss and by the actor's loss: (n_critics, 2B)
+            q_pi = self._critic_q(batch.observations, pi_s)
+            # One critic forward over the rest: [(s, a); (s', a'~pi) without a target network; (s0, a0~pi) for "v0"]
+            data_obs, data_actions = batch.observations, [batch.actions]
+            if not self.use_target_network:
+                data_obs = _cat_obs(data_obs, batch.next_observations)
+                data_actions.append(pi_next)
+            if self.value_term == "v0":
+                data_obs = _cat_obs(data_obs, initial_obs)
+                data_actions.append(other_actions[n_rows:])
+            q_data = self._critic_q(data_obs, th.cat(data_actions, dim=0))  # (n_critics, rows)
+            q_sa = q_data[:, :n_rows]
             # V(s) = Q(s, a~pi) - alpha log pi(a|s); the critic's loss sees the actor's output as data.
             values = losses.soft_value_continuous(q_pi, log_prob_s.detach(), temperature)  # (n_critics, 2B)
             if self.use_target_network:
@@ -958,20 +962,20 @@ class IQLearnSAC(IQLearn):
                     q_next = self._critic_q(batch.next_observations, pi_next, target=True).min(dim=0).values
                     next_values = losses.soft_value_continuous(q_next, log_prob_next, temperature).expand_as(values)
             else:
-                q_next = q_all[:, 2 * n_rows : 3 * n_rows]
-                next_values = losses.soft_value_continuous(q_next, log_prob_next.detach(), temperature)
+                q_next = q_data[:, n_rows : 2 * n_rows]
+                next_values = losses.soft_value_continuous(q_next, log_prob_next, temperature)
             initial_values = None
             if self.value_term == "v0":
                 n_init = _batch_size_of(initial_obs)
                 initial_values = losses.soft_value_continuous(
-                    q_all[:, -n_init:], log_prob[-n_init:].detach(), temperature
+                    q_data[:, -n_init:], other_log_prob[n_rows:], temperature
                 )  # (n_critics, n_init)
             # One IQ objective per critic, summed (each critic is its own Q-function).
             per_critic = [
                 self._critic_objective(
                     q_sa[i], values[i], next_values[i], batch, None if initial_values is None else initial_values[i]
                 )
-                for i in range(q_all.shape[0])
+                for i in range(q_data.shape[0])
             ]
             terms = {name: th.stack([t[name] for t in per_critic]).mean() for name in per_critic[0]}
             critic_loss = th.stack([t["loss"] for t in per_critic]).sum()
