@@ -107,12 +107,12 @@ def main() -> None:
     rows.append(row(args.discrete_env, "DQN", dqn_time, dqn_double, iq_time))
 
     print("seconds per gradient step; IQLearn samples B expert + B agent transitions, the baseline B (or 2B)")
-    header = f"{'env':16s} {'baseline':8s} {'base, B':>10s} {'base, 2B':>10s} {'IQ, B+B':>10s} {'IQ/base B':>10s} {'IQ/base 2B':>11s}"
-    print(header)
+    columns = ("base, B", "base, 2B", "IQ, B+B", "IQ/base B", "IQ/base 2B")
+    print(f"{'env':16s} {'baseline':8s} " + " ".join(f"{name:>11s}" for name in columns))
     for r in rows:
         print(
-            f"{r['env']:16s} {r['baseline']:8s} {r['baseline_s']:10.5f} {r['baseline_double_batch_s']:10.5f} {r['iq_s']:10.5f}"
-            f" {r['ratio']:10.2f} {r['ratio_same_samples']:11.2f}"
+            f"{r['env']:16s} {r['baseline']:8s} {r['baseline_s']:11.5f} {r['baseline_double_batch_s']:11.5f} {r['iq_s']:11.5f}"
+            f" {r['ratio']:11.2f} {r['ratio_same_samples']:11.2f}"
         )
     RESULTS.mkdir(exist_ok=True)
     meta = dict(

@@ -70,7 +70,7 @@ Pendulum-v1:
   n_expert_trajectories: 3
   expert_subsample: 1
   learning_rate: !!float 3e-4
-  actor_learning_rate: !!float 3e-5
+  actor_learning_rate: !!float 3e-4  # 3e-5 (the MuJoCo value) left Pendulum at a random return after 2e4 steps
   batch_size: 256
   ent_coef: 0.01
   tau: 0.005

@@ -122,7 +122,8 @@ def update_manifest(env_id: str, spec: ExpertSpec, checkpoint: int | None) -> No
     manifest = json.loads(MANIFEST.read_text()) if MANIFEST.exists() else {}
     command = f"python scripts/make_expert_data.py {env_id}"
     if checkpoint is not None:
-        command = f"python scripts/make_expert_data.py {env_id} --stage train && " + f"{command} --stage record --checkpoint {checkpoint}"
+        # Trained with the full budget and recorded from an earlier checkpoint (CPU time ran out)
+        command = f"{command} --stage record --checkpoint {checkpoint}"
     manifest[env_id] = dict(
         algo=spec.algo,
         training_steps=trained_steps(model_path),
@@ -148,9 +149,11 @@ def write_readme(manifest: dict) -> None:
         "`python -m sb3_iq.zoo record-expert ... --deterministic` from experts trained on these machines with RL Zoo's",
         "hyperparameters (the model hub RL Zoo downloads pretrained agents from is unreachable here). Returns are the",
         "undiscounted returns of the recorded episodes. This table is written by `scripts/make_expert_data.py` from",
-        "`manifest.json`; each row's command regenerates its file (training the expert first when it is not in `logs/experts`).",
+        "`manifest.json`; each row's command regenerates its file (training the expert first when it is not in",
+        "`logs/experts`; a `--checkpoint` row records from that checkpoint of the full-budget run).",
         "",
-        "| env | expert | training steps | seed | return (mean +- std) | trajectories | transitions | time-limit ends | size | command |",
+        "| env | expert | training steps | seed | return (mean +- std) | trajectories | transitions | time-limit ends | size"
+        " | command |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for env_id, m in sorted(manifest.items()):

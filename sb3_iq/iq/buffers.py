@@ -79,7 +79,9 @@ class _ExpertBufferMixin:
                 rewards=buffer.to_torch(buffer.rewards[:, 0:1]),
             )
         indices = th.as_tensor(np.random.randint(0, buffer.buffer_size, size=batch_size), device=buffer.device)
-        return ReplayBufferSamples(*(field[indices] for field in self._tensors[:5]))
+        tensors = self._tensors
+        assert tensors is not None
+        return ReplayBufferSamples(*(field[indices] for field in tensors[:5]))
 
     def sample_initial_observations(self, env: VecNormalize | None = None) -> th.Tensor | dict[str, th.Tensor]:
         """All the expert trajectories' first observations, normalised like samples, as tensors."""

@@ -30,6 +30,7 @@ from sb3_iq.data import ExpertData
 from sb3_iq.iq import losses
 from sb3_iq.iq.buffers import ExpertDictReplayBuffer, ExpertReplayBuffer, make_expert_buffer
 from sb3_iq.iq.policies import SAC_POLICY_ALIASES, SOFT_Q_POLICY_ALIASES, SoftQPolicy
+from sb3_iq.paths import resolve_path
 
 SelfIQLearn = TypeVar("SelfIQLearn", bound="IQLearn")
 
@@ -65,28 +66,6 @@ def _split_obs(obs: PyTorchObs, size: int) -> tuple[PyTorchObs, PyTorchObs]:
 
 def _batch_size_of(obs: PyTorchObs) -> int:
     return next(iter(obs.values())).shape[0] if isinstance(obs, dict) else obs.shape[0]
-
-
-#: The repository root: demo paths such as ``expert_data/CartPole-v1.npz`` in ``hyperparams/iq.yml`` are relative to it.
-REPO_ROOT = pathlib.Path(__file__).resolve().parents[2]
-
-
-def resolve_path(path: str | pathlib.Path) -> pathlib.Path:
-    """``path`` itself if it exists (from the working directory), else relative to the repository root.
-
-    :param path: a demo file path
-    :return: the existing path
-    :raises FileNotFoundError: naming every place looked at
-    """
-    candidate = pathlib.Path(path).expanduser()
-    if candidate.exists() or candidate.is_absolute():
-        if not candidate.exists():
-            raise FileNotFoundError(f"Expert data file not found: {candidate}")
-        return candidate
-    in_repo = REPO_ROOT / candidate
-    if in_repo.exists():
-        return in_repo
-    raise FileNotFoundError(f"Expert data file not found: {candidate} (looked in {pathlib.Path.cwd()} and {REPO_ROOT})")
 
 
 def load_expert_data(
@@ -204,9 +183,9 @@ class IQLearn(OffPolicyAlgorithm):
       the actor taking the SAC step towards ``exp(Q/alpha)`` (Lemma A.4).
 
     Defaults left as ``None`` are filled per variant from the authors' reported settings (Appendix D):
-    soft-Q: critic lr 1e-4, batch 32 per source, hard target copy every 4 updates (the authors use none offline;
-    here it is on: it made offline CartPole stable);
-    SAC-style: critic lr 3e-4, actor lr 3e-5, batch 256 per source, soft targets with tau 0.005.
+    soft-Q: critic lr 1e-4, batch 32 per source, hard target copy every 4 updates online, none offline;
+    SAC-style: critic and actor lr 3e-4 (the authors use 3e-5 for the actor on harder tasks), batch 256 per
+    source, soft targets with tau 0.005.
     Both: fixed temperature 0.01, chi^2 divergence with alpha_chi 0.5, value term "mixture" and chi^2
     on expert and agent samples online, "expert" and chi^2 on expert samples offline.
 
@@ -761,11 +740,11 @@ class IQLearnSoftQ(IQLearn):
         action_space_class=spaces.Discrete,
         learning_rate=1e-4,
         batch_size=32,
-        # Hard copies every 4 updates (Appendix D). The authors use no target network offline; here it is on
-        # offline too: on CartPole from one demo it lifts the final score from 406 +- 72 to 500 (docs/benchmarks.md).
+        # Hard copies every 4 updates online (Appendix D); none offline, as the authors: with one on, offline
+        # CartPole from one demo diverged on one seed in three (docs/benchmarks.md). None means "when online".
         tau=1.0,
         target_update_interval=4,
-        use_target_network=True,
+        use_target_network=None,
     )
     policy: SoftQPolicy
 
@@ -882,7 +861,10 @@ class IQLearnSAC(IQLearn):
     variant_defaults: ClassVar[dict[str, Any]] = dict(
         action_space_class=spaces.Box,
         learning_rate=3e-4,
-        actor_learning_rate=3e-5,
+        # The authors' 3e-5 is for "complex environments" (Appendix D.1.2: 3e-4 can be better on simpler ones);
+        # with 3e-5 Pendulum was still at a random policy's return after 20k steps. hyperparams/iq.yml uses
+        # 3e-5 for MuJoCo.
+        actor_learning_rate=3e-4,
         batch_size=256,
         tau=0.005,
         target_update_interval=1,

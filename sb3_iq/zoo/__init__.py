@@ -9,15 +9,10 @@ RL Zoo has no plugin mechanism: its scripts check ``--algo`` against the one sha
 
 from __future__ import annotations
 
-from pathlib import Path
-
-import sb3_iq
+from sb3_iq.paths import REPO_ROOT
 
 #: The name of IQ-Learn in RL Zoo's ``--algo``.
 ALGO_NAME = "iq"
-
-#: The repository root: ``hyperparams/iq.yml`` and the shipped ``expert_data/`` live there.
-REPO_ROOT = Path(sb3_iq.__file__).resolve().parents[1]
 
 #: The hyperparameters ``--algo iq`` reads when no ``--conf-file`` is given.
 DEFAULT_CONFIG = REPO_ROOT / "hyperparams" / f"{ALGO_NAME}.yml"

@@ -7,7 +7,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 
 from sb3_iq import ExpertData, IQLearn
-from sb3_iq.iq.iq_learn import REPO_ROOT
+from sb3_iq.paths import REPO_ROOT
 
 
 def test_offline_cartpole_imitates_the_expert():

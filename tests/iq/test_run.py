@@ -72,14 +72,11 @@ def test_learns_runs_and_predicts(discrete, kind, online):
         dict(tau=1.0, target_update_interval=10),
         dict(ent_coef="auto"),
         dict(ent_coef="auto_0.1", target_entropy=-0.5),
-        dict(policy_kwargs=dict(net_arch=[16, 16], n_critics=2)),
     ],
     ids=lambda options: "-".join(f"{k}={v}" for k, v in options.items()),
 )
 @pytest.mark.parametrize("discrete", [True, False], ids=["soft_q", "sac"])
 def test_objective_options(options, discrete, cartpole_demos, pendulum_demos):
-    if discrete and "n_critics" in options.get("policy_kwargs", {}):
-        pytest.skip("n_critics is a parameter of the SAC-style critic only")
     options = dict(options)
     policy_kwargs = options.pop("policy_kwargs", TINY)
     env_id = "CartPole-v1" if discrete else "Pendulum-v1"
@@ -102,6 +99,22 @@ def test_objective_options(options, discrete, cartpole_demos, pendulum_demos):
     assert ("train/chi2_loss" in logged) == (model.divergence == "chi2")
     assert ("train/gp_loss" in logged) == (model.divergence == "w1")
     assert ("train/ent_coef_loss" in logged) == isinstance(model.ent_coef, str)
+
+
+@pytest.mark.parametrize("use_target_network", [True, False])
+def test_two_critics(use_target_network, pendulum_demos):
+    model = IQLearn(
+        "MlpPolicy",
+        "Pendulum-v1",
+        expert_data=pendulum_demos,
+        batch_size=8,
+        learning_starts=20,
+        use_target_network=use_target_network,
+        policy_kwargs=dict(net_arch=[16, 16], n_critics=2),
+    )
+    model.learn(50)
+    assert len(model.critic.q_networks) == 2
+    assert np.isfinite(model.logger.name_to_value["train/loss"])
 
 
 def test_offline_never_steps_the_env_and_callbacks_count_gradient_steps(cartpole_demos, tmp_path):

@@ -185,7 +185,6 @@ def test_default_config_and_repo_relative_demo_from_another_cwd(
     assert model.expert_buffer.buffer_size == len(ExpertData.load(cartpole_demo, n_trajectories=2, subsample=3, seed=0))
 
 
-@pytest.mark.skipif(not (REPO_ROOT / "expert_data" / "CartPole-v1.npz").is_file(), reason="no shipped CartPole demo yet")
 def test_shipped_cartpole_demo_from_another_cwd(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
     run_zoo("train", "--algo", "iq", "--env", "CartPole-v1", "-n", "8", "-f", "logs", "--eval-freq", "-1", "--seed", "0")
