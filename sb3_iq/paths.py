@@ -5,7 +5,7 @@ from __future__ import annotations
 import pathlib
 
 #: The repository root: demo paths such as ``expert_data/CartPole-v1.npz`` in ``hyperparams/iq.yml`` are relative to it.
-REPO_ROOT = pathlib.Path(__file__).resolve().parents[2]
+REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def resolve_path(path: str | pathlib.Path) -> pathlib.Path:

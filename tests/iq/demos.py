@@ -2,28 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import gymnasium as gym
-import numpy as np
 import torch as th
 from stable_baselines3.common.envs import FakeImageEnv, SimpleMultiObsEnv
 
 from sb3_iq import ExpertData
+from tests.random_policy import RandomPolicy
 
 th.set_num_threads(1)
-
-
-class RandomPolicy:
-    """Anything with SB3's ``predict``: here uniform random actions."""
-
-    def __init__(self, action_space: gym.Space, seed: int = 0) -> None:
-        self.action_space = action_space
-        self.action_space.seed(seed)
-
-    def predict(self, obs: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False) -> Any:
-        n = len(next(iter(obs.values()))) if isinstance(obs, dict) else len(obs)
-        return np.array([self.action_space.sample() for _ in range(n)]), None
 
 
 def make_env(kind: str, discrete: bool) -> gym.Env:

@@ -3,27 +3,15 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import gymnasium as gym
-import numpy as np
 import torch as th
 
 from sb3_iq import ExpertData
 from sb3_iq.zoo.__main__ import main
+from tests.random_policy import RandomPolicy
 
 th.set_num_threads(1)
-
-
-class RandomPolicy:
-    """Anything with SB3's ``predict``: uniform random actions."""
-
-    def __init__(self, action_space: gym.Space, seed: int = 0) -> None:
-        self.action_space = action_space
-        self.action_space.seed(seed)
-
-    def predict(self, obs: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False) -> Any:
-        return np.array([self.action_space.sample() for _ in range(len(obs))]), None
 
 
 def random_demo_file(path: Path, env_id: str, n_episodes: int = 3, max_episode_steps: int = 50) -> Path:
