@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import time
 from pathlib import Path
@@ -48,6 +49,16 @@ def time_train(model: Any, steps: int, batch_size: int, repeats: int) -> float:
     return best
 
 
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def row(env_id: str, baseline: str, base: float, base_double: float, iq: float) -> dict[str, Any]:
     return dict(
         env=env_id,
@@ -80,6 +91,8 @@ def main() -> None:
     parser.add_argument("--discrete-env", default="LunarLander-v3")
     args = parser.parse_args()
     th.set_num_threads(1)
+    # Other jobs on the machine slow both sides alike; the load is recorded so that absolute times can be read.
+    machine = f"{cpu_model()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start, 1 torch thread"
     rows = []
 
     # Continuous: SAC vs IQLearn (SAC-style), 2 x 256 ReLU actor and critic, batch 256 per source.
@@ -117,7 +130,7 @@ def main() -> None:
     RESULTS.mkdir(exist_ok=True)
     meta = dict(
         command="python benchmarks/throughput.py " + " ".join(f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items()),
-        machine=f"{platform.processor() or platform.machine()}, {th.get_num_threads()} torch thread(s)",
+        machine=machine,
         versions=dict(sb3_iq=sb3_iq.__version__, stable_baselines3=stable_baselines3.__version__, torch=th.__version__),
     )
     (RESULTS / "throughput.json").write_text(json.dumps(dict(meta=meta, rows=rows), indent=2) + "\n")

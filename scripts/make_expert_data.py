@@ -72,21 +72,32 @@ EXPERTS: dict[str, ExpertSpec] = {
 
 
 def run_folder(env_id: str, spec: ExpertSpec) -> Path:
-    return LOG_FOLDER / spec.algo / f"{env_id}_1"
+    """The newest RL Zoo run of this expert (``<env_id>_<N>`` with the largest N; ``_1`` when there is none)."""
+    runs = sorted((LOG_FOLDER / spec.algo).glob(f"{env_id}_*"), key=lambda path: int(path.name.rsplit("_", 1)[1]))
+    return runs[-1] if runs else LOG_FOLDER / spec.algo / f"{env_id}_1"
 
 
-def train(env_id: str, spec: ExpertSpec) -> None:
-    """Train the expert with ``python -m rl_zoo3.train`` unless its final model exists."""
+def train(env_id: str, spec: ExpertSpec, resume: Path | None = None, n_timesteps: int | None = None) -> None:
+    """Train the expert with ``python -m rl_zoo3.train`` unless its final model exists.
+
+    :param resume: go on from this model zip (RL Zoo's ``-i``; the replay buffer is not kept, so the run starts
+        with the Zoo's warm-up again): MuJoCo checkpoints are kept in ``expert_data/training/`` for that
+    :param n_timesteps: steps of this run (default: the spec's, or the Zoo's ``n_timesteps``)
+    """
     if (run_folder(env_id, spec) / f"{env_id}.zip").exists():
         print(f"{env_id}: trained expert found in {run_folder(env_id, spec)}")
         return
-    if run_folder(env_id, spec).exists():
+    if run_folder(env_id, spec).exists() and resume is None:
         raise SystemExit(f"{run_folder(env_id, spec)} holds an unfinished run: remove it or record from a checkpoint")
     cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", spec.algo, "--env", env_id, "-f", str(LOG_FOLDER)]
+    if resume is not None:
+        cmd += ["-i", str(resume)]
+    if n_timesteps is not None:
+        cmd += ["-n", str(n_timesteps)]
     cmd += ["--seed", str(spec.seed), "--num-threads", "1", "--eval-freq", "-1", "--save-freq", str(spec.save_freq)]
     if spec.conf_file is not None:
         cmd += ["--conf-file", str(REPO / spec.conf_file)]
-    if spec.n_timesteps is not None:
+    if spec.n_timesteps is not None and n_timesteps is None:
         cmd += ["-n", str(spec.n_timesteps)]
     print("+", " ".join(cmd), flush=True)
     subprocess.run(cmd, check=True, cwd=REPO)
@@ -95,7 +106,16 @@ def train(env_id: str, spec: ExpertSpec) -> None:
 def record(env_id: str, spec: ExpertSpec, checkpoint: int | None = None) -> None:
     """Roll the expert out into ``expert_data/<env_id>.npz`` with ``sb3_iq.zoo record-expert``."""
     cmd = [sys.executable, "-m", "sb3_iq.zoo", "record-expert", "--algo", spec.algo, "--env", env_id]
-    cmd += ["-f", str(LOG_FOLDER), "--exp-id", "1", "--n-episodes", str(spec.n_episodes), "--seed", str(spec.seed)]
+    cmd += [
+        "-f",
+        str(LOG_FOLDER),
+        "--exp-id",
+        run_folder(env_id, spec).name.rsplit("_", 1)[1],
+        "--n-episodes",
+        str(spec.n_episodes),
+        "--seed",
+        str(spec.seed),
+    ]
     cmd += ["--deterministic", "-o", str(REPO / "expert_data" / f"{env_id}.npz")]
     if checkpoint is not None:
         cmd += ["--load-checkpoint", str(checkpoint)]
@@ -181,6 +201,8 @@ def main() -> None:
     parser.add_argument("--stage", choices=["train", "record", "all"], default="all")
     parser.add_argument("--checkpoint", type=int, default=None, help="record from the checkpoint of this many steps")
     parser.add_argument("--list", action="store_true", help="list the experts and exit")
+    parser.add_argument("--resume", type=Path, default=None, help="train on from this model zip (RL Zoo's -i)")
+    parser.add_argument("-n", "--n-timesteps", type=int, default=None, help="training steps of this run")
     args = parser.parse_args()
     if args.list:
         for env_id, spec in EXPERTS.items():
@@ -191,7 +213,7 @@ def main() -> None:
             raise SystemExit(f"unknown env id {env_id!r}; known: {', '.join(EXPERTS)}")
         spec = EXPERTS[env_id]
         if args.stage in ("train", "all"):
-            train(env_id, spec)
+            train(env_id, spec, args.resume, args.n_timesteps)
         if args.stage in ("record", "all"):
             record(env_id, spec, args.checkpoint)
 
