@@ -11,8 +11,8 @@
 # - online: False learns from the demonstrations alone; n_timesteps (and --eval-freq, --save-freq) then
 #   count gradient steps and the env is only used for evaluation.
 #
-# Starting values follow the paper's reported settings (Garg et al. 2021, Appendix D, and the authors'
-# configurations); they will be retuned by the benchmarks.
+# Values follow the paper's reported settings (Garg et al. 2021, Appendix D), changed where the benchmarks
+# showed better (Pendulum: actor learning rate 3e-4). Measured results: docs/benchmarks.md.
 
 # ---------------------------------------------------------------------------------------------------------
 # Discrete actions, offline: soft-Q learning, one demonstration, no target network, value term "expert".
