@@ -191,7 +191,15 @@ Notes:
   balanced the pole so tightly that its states spanned about 1e-3 in velocity, and IQ-Learn (like BC) could not
   generalise from one subsampled demonstration of it.
 - MuJoCo experts are SAC with RL Zoo's `-v4` settings copied to the `-v5` ids (`hyperparams/experts/sac.yml`); where
-  the training steps are below RL Zoo's 1M, CPU time ran out and the demos come from the newest checkpoint.
+  the training steps are below RL Zoo's 1M, CPU time ran out (SAC ran at 40-120 steps/s on the two shared cores) and
+  the demos come from the newest checkpoint. The Hopper expert (1924 +- 732, 19 of 25 episodes end by falling) is far
+  below the paper's 3533; HalfCheetah (5912 at 150k steps) is above its 5098.
+- Those checkpoints are kept in `training/` (3 MB each) so that a later session can train on instead of starting over
+  (`CKPT=expert_data/training/Hopper-v5_sac_200000_steps.zip`):
+  `python scripts/make_expert_data.py Hopper-v5 --stage train --resume $CKPT -n 800000`, then `python scripts/make_expert_data.py Hopper-v5 --stage record` (RL Zoo's `-i` keeps the networks, not the replay
+  buffer).
+- Walker2d-v5, Ant-v5 and Humanoid-v5 have no demos yet: there was no CPU time left for them in this session.
+  `hyperparams/iq.yml` already has their entries.
 """
 
 
