@@ -196,8 +196,8 @@ Notes:
   below the paper's 3533; HalfCheetah (5912 at 150k steps) is above its 5098.
 - Those checkpoints are kept in `training/` (3 MB each) so that a later session can train on instead of starting over
   (`CKPT=expert_data/training/Hopper-v5_sac_200000_steps.zip`):
-  `python scripts/make_expert_data.py Hopper-v5 --stage train --resume $CKPT -n 800000`, then `python scripts/make_expert_data.py Hopper-v5 --stage record` (RL Zoo's `-i` keeps the networks, not the replay
-  buffer).
+  `python scripts/make_expert_data.py Hopper-v5 --stage train --resume $CKPT -n 800000`, then
+  `python scripts/make_expert_data.py Hopper-v5 --stage record` (RL Zoo's `-i` keeps the networks, not the buffer).
 - Walker2d-v5, Ant-v5 and Humanoid-v5 have no demos yet: there was no CPU time left for them in this session.
   `hyperparams/iq.yml` already has their entries.
 """
