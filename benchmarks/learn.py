@@ -58,6 +58,7 @@ class Task:
 TASKS: dict[str, Task] = {
     "cartpole-offline": Task("CartPole-v1", False, 1, 20, 20_000, 475.0),
     "cartpole-offline-3": Task("CartPole-v1", False, 3, 20, 20_000, 475.0),
+    "cartpole-offline-10": Task("CartPole-v1", False, 10, 20, 20_000, 475.0),
     "acrobot-offline": Task("Acrobot-v1", False, 1, 5, 50_000, -80.0),
     "lunarlander-offline": Task("LunarLander-v3", False, 1, 5, 100_000, 200.0),
     "lunarlander-offline-3": Task("LunarLander-v3", False, 3, 5, 100_000, 250.0),
