@@ -9,6 +9,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import pathlib
+import sys
+import time
+from collections import deque
 from collections.abc import Sequence
 from typing import Any, ClassVar, NamedTuple, TypeVar
 
@@ -16,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common import utils
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
@@ -499,11 +503,6 @@ class IQLearn(OffPolicyAlgorithm):
     ) -> SelfIQLearn:
         # SB3's _setup_learn resets the env to start collecting; offline there is nothing to collect, and
         # possibly no env at all, so the counters, logger and callbacks are set up here instead.
-        import time
-        from collections import deque
-
-        from stable_baselines3.common import utils
-
         self.start_time = time.time_ns()
         if self.ep_info_buffer is None or reset_num_timesteps:
             self.ep_info_buffer = deque(maxlen=self._stats_window_size)
@@ -535,9 +534,6 @@ class IQLearn(OffPolicyAlgorithm):
         return self
 
     def _dump_offline_logs(self) -> None:
-        import sys
-        import time
-
         time_elapsed = max((time.time_ns() - self.start_time) / 1e9, sys.float_info.epsilon)
         self.logger.record(
             "time/gradient_steps_per_second", int((self.num_timesteps - self._num_timesteps_at_start) / time_elapsed)
