@@ -403,10 +403,16 @@ class IQLearn(OffPolicyAlgorithm):
     def _create_aliases(self) -> None:
         pass
 
+    def _initial_temperature(self) -> float:
+        """alpha at the start: ``ent_coef`` itself, or ``<init>`` of ``"auto_<init>"`` (1 for plain ``"auto"``, as SAC)."""
+        if isinstance(self.ent_coef, str):
+            return float(self.ent_coef.split("_")[1]) if "_" in self.ent_coef else 1.0
+        return float(self.ent_coef)
+
     def _setup_temperature(self) -> None:
         """Fixed temperature, or SAC's learned one (Haarnoja et al. 2018b) optimised on log alpha."""
         if isinstance(self.ent_coef, str):
-            init_value = float(self.ent_coef.split("_")[1]) if "_" in self.ent_coef else 1.0
+            init_value = self._initial_temperature()
             if init_value <= 0:
                 raise ValueError(f"The initial value of ent_coef must be > 0, got {self.ent_coef!r}")
             if self.log_ent_coef is None:
@@ -745,9 +751,7 @@ class IQLearnSoftQ(IQLearn):
     policy: SoftQPolicy
 
     def _variant_policy_kwargs(self) -> dict[str, Any]:
-        temperature = float(self.ent_coef.split("_")[1]) if isinstance(self.ent_coef, str) and "_" in self.ent_coef else 1.0
-        if not isinstance(self.ent_coef, str):
-            temperature = float(self.ent_coef)
+        temperature = self._initial_temperature()
         assert isinstance(self.action_space, spaces.Discrete)
         q_bound = math.inf
         if self.divergence == "tv":
