@@ -144,9 +144,20 @@ def update_manifest(env_id: str, spec: ExpertSpec, checkpoint: int | None) -> No
     if checkpoint is not None:
         # Trained with the full budget and recorded from an earlier checkpoint (CPU time ran out)
         command = f"{command} --stage record --checkpoint {checkpoint}"
+    steps = trained_steps(model_path)
+    # A resumed run (RL Zoo's -i) counts its steps from 0: add those of the model it started from.
+    args_file = folder / env_id / "args.yml"
+    if args_file.exists():
+        import yaml
+
+        args = dict(yaml.load(args_file.read_text(), Loader=yaml.UnsafeLoader))
+        if args.get("trained_agent"):
+            steps += trained_steps(REPO / args["trained_agent"])
+            resume = f"python scripts/make_expert_data.py {env_id} --stage train --resume {args['trained_agent']}"
+            command = f"{resume} -n {trained_steps(model_path)} && {command}"
     manifest[env_id] = dict(
         algo=spec.algo,
-        training_steps=trained_steps(model_path),
+        training_steps=steps,
         seed=spec.seed,
         hyperparameters=spec.conf_file or f"rl_zoo3 {spec.algo}.yml",
         mean_return=round(float(returns.mean()), 2),
