@@ -209,6 +209,8 @@ Notes:
   (`CKPT=expert_data/training/Hopper-v5_sac_200000_steps.zip`):
   `python scripts/make_expert_data.py Hopper-v5 --stage train --resume $CKPT -n 800000`, then
   `python scripts/make_expert_data.py Hopper-v5 --stage record` (RL Zoo's `-i` keeps the networks, not the buffer).
+  A first try (50k more steps from the Hopper checkpoint) recorded 494 +- 9: the resumed run restarts with RL Zoo's
+  10k random warm-up steps into an empty buffer and had not recovered by then, so that file was not shipped.
 - Walker2d-v5, Ant-v5 and Humanoid-v5 have no demos yet: there was no CPU time left for them in this session.
   `hyperparams/iq.yml` already has their entries.
 """
