@@ -13,6 +13,10 @@ Usage::
     python benchmarks/learn.py pendulum-online --seeds 0 1 2
     python benchmarks/learn.py cartpole-offline --seeds 0 --set learning_rate=1e-3 --set ent_coef=0.001
     python benchmarks/learn.py --summary               # table of the recorded runs
+    nohup python benchmarks/learn.py hopper-online --seeds 0 --progress-every 50000 > logs/hopper.log &
+
+``--progress-every N`` prints a 5-episode evaluation every N steps to follow a long run; those figures are
+for watching only: the recorded score is always the final policy's.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ import gymnasium as gym
 import numpy as np
 import stable_baselines3
 import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 
@@ -53,18 +58,39 @@ class Task:
     target: float  # what the issue asks of the final policy (a return, or a normalised score if normalised)
     normalised: bool = False
     kwargs: dict[str, Any] = field(default_factory=dict)
+    subsample_jitter: bool = False  # one random row per window of `subsample` rows instead of the first
 
 
 TASKS: dict[str, Task] = {
     "cartpole-offline": Task("CartPole-v1", False, 1, 20, 20_000, 475.0),
+    "cartpole-offline-jitter": Task("CartPole-v1", False, 1, 20, 20_000, 475.0, subsample_jitter=True),
     "cartpole-offline-3": Task("CartPole-v1", False, 3, 20, 20_000, 475.0),
     "cartpole-offline-10": Task("CartPole-v1", False, 10, 20, 20_000, 475.0),
     "acrobot-offline": Task("Acrobot-v1", False, 1, 5, 50_000, -80.0),
+    "acrobot-offline-jitter": Task("Acrobot-v1", False, 1, 5, 50_000, -80.0, subsample_jitter=True),
     "lunarlander-offline": Task("LunarLander-v3", False, 1, 5, 100_000, 200.0),
     "lunarlander-offline-3": Task("LunarLander-v3", False, 3, 5, 100_000, 250.0),
     "pendulum-online": Task("Pendulum-v1", True, 3, 1, 20_000, 0.9, normalised=True),
     "hopper-online": Task("Hopper-v5", True, 1, 1, 300_000, 0.9, normalised=True),
 }
+
+
+class ProgressEval(BaseCallback):
+    """Prints a short deterministic evaluation every ``every`` steps (for watching a long run, not for scoring)."""
+
+    def __init__(self, env_id: str, every: int, seed: int) -> None:
+        super().__init__()
+        self.env = Monitor(gym.make(env_id))
+        self.env.reset(seed=30_000 + seed)
+        self.every = every
+        self.started = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps % self.every == 0:
+            mean_return, std_return = evaluate_policy(self.model, self.env, n_eval_episodes=5, deterministic=True)
+            elapsed = time.perf_counter() - self.started
+            print(f"  step {self.num_timesteps}: {mean_return:.1f} +- {std_return:.1f} ({elapsed:.0f} s)", flush=True)
+        return True
 
 
 def random_policy_return(env_id: str, n_episodes: int, seed: int) -> float:
@@ -94,17 +120,23 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
     return overrides
 
 
-def run(task_name: str, seed: int, overrides: dict[str, Any], eval_episodes: int) -> dict[str, Any]:
+def run(task_name: str, seed: int, overrides: dict[str, Any], eval_episodes: int, progress_every: int = 0) -> dict[str, Any]:
     task = TASKS[task_name]
     demos_path = REPO / "expert_data" / f"{task.env_id}.npz"
-    demos = ExpertData.load(demos_path, n_trajectories=task.n_trajectories, subsample=task.subsample, seed=seed)
+    demos = ExpertData.load(
+        demos_path,
+        n_trajectories=task.n_trajectories,
+        subsample=task.subsample,
+        seed=seed,
+        subsample_jitter=task.subsample_jitter,
+    )
     expert = ExpertData.load(demos_path)
     assert expert.episode_returns is not None
     expert_return = float(np.mean(expert.episode_returns))
     kwargs = {**task.kwargs, **overrides}
     model = IQLearn("MlpPolicy", task.env_id, expert_data=demos, online=task.online, seed=seed, **kwargs)
     start = time.perf_counter()
-    model.learn(task.budget)
+    model.learn(task.budget, callback=ProgressEval(task.env_id, progress_every, seed) if progress_every else None)
     train_seconds = time.perf_counter() - start
     eval_env = Monitor(gym.make(task.env_id))
     eval_env.reset(seed=10_000 + seed)
@@ -159,6 +191,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override an IQLearn argument")
     parser.add_argument("--eval-episodes", type=int, default=50)
+    parser.add_argument("--progress-every", type=int, default=0, metavar="N", help="print a 5-episode eval every N steps")
     parser.add_argument("--summary", action="store_true", help="print the recorded results and exit")
     args = parser.parse_args()
     if args.summary or args.task is None:
@@ -172,7 +205,7 @@ def main() -> None:
         if (args.task, seed, json.dumps(overrides, sort_keys=True)) in finished:
             print(f"{args.task} seed {seed} {overrides}: already recorded")
             continue
-        result = run(args.task, seed, overrides, args.eval_episodes)
+        result = run(args.task, seed, overrides, args.eval_episodes, args.progress_every)
         print(json.dumps(result), flush=True)
         with RESULTS.open("a") as out:
             out.write(json.dumps(result) + "\n")

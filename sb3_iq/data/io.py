@@ -496,21 +496,24 @@ def load(
     allow_pickle: bool = False,
     env: gym.Env | VecEnv | None = None,
     max_episode_steps: int | None = None,
+    subsample_jitter: bool = False,
 ) -> ExpertData:
     """Load demonstrations, choosing the format by suffix: ``.npz`` native, ``.pkl``/``.pickle``/``.npy`` the
     authors' dict format (pickled: only with ``allow_pickle=True``).
 
     First ``n_trajectories`` whole trajectories are picked (see :meth:`ExpertData.select_trajectories`), then every
-    ``subsample``-th row of each is kept (rows 0, k, 2k, ...; see :meth:`ExpertData.subsample`), then the result is
+    ``subsample``-th row of each is kept (rows 0, k, 2k, ..., or one drawn at random in each window of k rows with
+    ``subsample_jitter``; see :meth:`ExpertData.subsample`), then the result is
     checked against ``env``'s spaces.
 
     :param path: the file.
     :param n_trajectories: how many trajectories to keep, picked at random (None: all, in order).
     :param subsample: keep every ``subsample``-th transition of each trajectory (an int >= 1).
-    :param seed: seed of the trajectory choice (``np.random.default_rng(seed)``).
+    :param seed: seed of the trajectory choice and of the jittered subsampling (``np.random.default_rng(seed)``).
     :param allow_pickle: allow reading pickles (the authors' format), which can execute code.
     :param env: a gymnasium Env or VecEnv whose observation and action spaces the data must fit, or None.
     :param max_episode_steps: the env's time limit, for the authors' format only (see :func:`from_authors_dict`).
+    :param subsample_jitter: keep a random row of each window of ``subsample`` rows instead of its first.
     :return: the data.
     """
     path = Path(path)
@@ -535,7 +538,7 @@ def load(
     with _source(str(path)):
         if n_trajectories is not None:
             data = data.select_trajectories(n_trajectories, seed=seed)
-        data = data.subsample(subsample)
+        data = data.subsample(subsample, jitter=subsample_jitter, seed=seed)
     if env is not None:
         data.check_spaces(env.observation_space, env.action_space, source=str(path))
     return data

@@ -544,23 +544,43 @@ class ExpertData:
         chosen = np.sort(rng.choice(self.n_trajectories, size=int(n_trajectories), replace=False)).astype(np.int64)
         return self._take(np.isin(self.trajectory_ids, chosen), chosen)
 
-    def subsample(self, every: int) -> ExpertData:
-        """Keep rows ``0, every, 2*every, ...`` of each trajectory (counted among its current rows).
+    def subsample(self, every: int, jitter: bool = False, seed: int | None = 0) -> ExpertData:
+        """Keep one row in every ``every`` rows of each trajectory (counted among its current rows).
+
+        By default the rows kept are ``0, every, 2*every, ...``: the fixed stride of the paper's offline
+        experiments. With ``jitter=True`` one row is drawn uniformly at random in each window
+        ``[k*every, (k+1)*every)`` of a trajectory (the last window may be shorter): as many rows, but not
+        phase-locked to an expert whose actions repeat with a period that divides ``every``. The shipped CartPole
+        expert, for one, alternates its actions with period 2 to 4 once balanced, so a stride of 20 sees a single
+        phase of that cycle and labels nearly every kept state with the same action (docs/benchmarks.md).
 
         ``episode_lengths`` and ``episode_returns`` keep describing the whole trajectories.
 
         :param every: the subsampling period (an int >= 1; 1 keeps everything).
+        :param jitter: draw the row kept in each window at random instead of taking its first.
+        :param seed: seed of the draws (``np.random.default_rng(seed)``) when ``jitter`` is set.
         :return: the subsampled data.
         """
         if isinstance(every, bool) or not isinstance(every, (int, np.integer)):
             raise ValueError(f"argument 'subsample' must be an int, got {every!r}")
         if every < 1:
             raise ValueError(f"argument 'subsample' must be >= 1, got {every}")
+        if not isinstance(jitter, (bool, np.bool_)):
+            raise ValueError(f"argument 'subsample_jitter' must be a bool, got {jitter!r}")
         if every == 1:
             return self
         first_row = np.flatnonzero(self.episode_starts)
-        position = np.arange(len(self)) - first_row[self.trajectory_ids]
-        return self._take(position % every == 0, np.arange(self.n_trajectories))
+        position = np.arange(len(self)) - first_row[self.trajectory_ids]  # (N,) row index within its trajectory
+        window_starts = np.flatnonzero(position % every == 0)  # (W,) first row of each window
+        if not jitter:
+            kept = window_starts
+        else:
+            rows_left = self.rows_per_trajectory[self.trajectory_ids[window_starts]] - position[window_starts]
+            window_sizes = np.minimum(every, rows_left)  # (W,) the last window of a trajectory may be short
+            kept = window_starts + np.random.default_rng(seed).integers(0, window_sizes)
+        mask = np.zeros(len(self), dtype=bool)
+        mask[kept] = True
+        return self._take(mask, np.arange(self.n_trajectories))
 
     # ---------------------------------------------------------------- spaces
 
@@ -644,6 +664,7 @@ class ExpertData:
         allow_pickle: bool = False,
         env: gym.Env | VecEnv | None = None,
         max_episode_steps: int | None = None,
+        subsample_jitter: bool = False,
     ) -> ExpertData:
         """Load demonstrations; see :func:`sb3_iq.data.io.load`."""
         from sb3_iq.data import io
@@ -656,6 +677,7 @@ class ExpertData:
             allow_pickle=allow_pickle,
             env=env,
             max_episode_steps=max_episode_steps,
+            subsample_jitter=subsample_jitter,
         )
 
     def save(self, path: str | os.PathLike[str]) -> None:

@@ -73,18 +73,21 @@ def _batch_size_of(obs: PyTorchObs) -> int:
 
 
 def load_expert_data(
-    expert_data: ExpertDataLike, n_trajectories: int | None = None, subsample: int = 1, seed: int = 0
+    expert_data: ExpertDataLike, n_trajectories: int | None = None, subsample: int = 1, seed: int = 0, jitter: bool = False
 ) -> ExpertData:
     """Turn whatever ``expert_data=`` was given into an :class:`ExpertData`.
 
     :param expert_data: a path to a demo file, an :class:`ExpertData`, or imitation-style trajectories
     :param n_trajectories: keep this many whole trajectories, chosen at random by ``seed`` (None: all)
     :param subsample: keep every ``subsample``-th transition of each trajectory
-    :param seed: seed of the trajectory choice
+    :param seed: seed of the trajectory choice (and of the jittered subsampling)
+    :param jitter: keep a random transition in each window of ``subsample`` instead of its first
     :return: the selected demonstrations
     """
     if isinstance(expert_data, str | pathlib.Path):
-        return ExpertData.load(resolve_path(expert_data), n_trajectories=n_trajectories, subsample=subsample, seed=seed)
+        return ExpertData.load(
+            resolve_path(expert_data), n_trajectories=n_trajectories, subsample=subsample, seed=seed, subsample_jitter=jitter
+        )
     if isinstance(expert_data, ExpertData):
         data = expert_data
     elif isinstance(expert_data, Sequence) and len(expert_data) > 0 and hasattr(expert_data[0], "acts"):
@@ -96,7 +99,7 @@ def load_expert_data(
     if n_trajectories is not None:
         data = data.select_trajectories(n_trajectories, seed=seed)
     if subsample != 1:
-        data = data.subsample(subsample)
+        data = data.subsample(subsample, jitter=jitter, seed=seed)
     return data
 
 
@@ -219,6 +222,9 @@ class IQLearn(OffPolicyAlgorithm):
     :param n_expert_trajectories: when ``expert_data`` is a file or needs selecting: keep this many whole
         trajectories, chosen by ``seed`` (None: all)
     :param expert_subsample: keep every ``expert_subsample``-th transition of each expert trajectory
+    :param expert_subsample_jitter: keep one transition drawn at random (by ``seed``) in each window of
+        ``expert_subsample`` instead of the first: not phase-locked to an expert whose actions cycle (see
+        :meth:`sb3_iq.data.ExpertData.subsample`)
     :param ent_coef: entropy temperature alpha, or ``"auto"`` / ``"auto_<init>"`` to learn it towards
         ``target_entropy`` (the authors found a learned temperature unstable: fixed is the default)
     :param target_entropy: entropy kept when ``ent_coef`` is learned; ``"auto"`` is -dim(A) for Box
@@ -280,6 +286,7 @@ class IQLearn(OffPolicyAlgorithm):
         optimize_memory_usage: bool = False,
         n_expert_trajectories: int | None = None,
         expert_subsample: int = 1,
+        expert_subsample_jitter: bool = False,
         ent_coef: str | float = 0.01,
         target_entropy: str | float = "auto",
         divergence: str = "chi2",
@@ -337,6 +344,7 @@ class IQLearn(OffPolicyAlgorithm):
         self.expert_data = expert_data
         self.n_expert_trajectories = n_expert_trajectories
         self.expert_subsample = expert_subsample
+        self.expert_subsample_jitter = expert_subsample_jitter
         self.ent_coef = ent_coef
         self.target_entropy = target_entropy
         self.divergence = divergence
@@ -454,7 +462,14 @@ class IQLearn(OffPolicyAlgorithm):
         """
         seed = self.seed if self.seed is not None else 0
         data = _channel_first_like(
-            load_expert_data(expert_data, self.n_expert_trajectories, self.expert_subsample, seed), self.observation_space
+            load_expert_data(
+                expert_data,
+                self.n_expert_trajectories,
+                self.expert_subsample,
+                seed,
+                getattr(self, "expert_subsample_jitter", False),  # absent from models saved by sb3-iq 0.1.0
+            ),
+            self.observation_space,
         )
         self.expert_data = expert_data
         self.expert_buffer = make_expert_buffer(data, self.observation_space, self.action_space, device=self.device)

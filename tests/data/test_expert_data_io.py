@@ -117,6 +117,15 @@ def test_select_then_subsample(native_file: Path) -> None:
     assert data.n_trajectories == 3
 
 
+def test_jittered_subsample_from_file(native_file: Path) -> None:
+    data = ExpertData.load(native_file, n_trajectories=3, seed=4, subsample=2, subsample_jitter=True)
+    chosen = ExpertData.load(native_file, n_trajectories=3, seed=4)
+    np.testing.assert_array_equal(data.rows_per_trajectory, (chosen.rows_per_trajectory + 1) // 2)
+    assert set(flat(data.obs)[:, 0]) <= set(flat(chosen.obs)[:, 0])
+    with pytest.raises(ValueError, match=r"expert\.npz: .*'subsample_jitter' must be a bool"):
+        ExpertData.load(native_file, subsample=2, subsample_jitter=1)  # type: ignore[arg-type]
+
+
 def test_numpy_example_in_docs(tmp_path: Path) -> None:
     obs = np.random.default_rng(0).standard_normal((5, 4)).astype(np.float32)
     extra = np.zeros((1, 4), dtype=np.float32)

@@ -112,6 +112,38 @@ def test_subsampled_trajectory_may_end_without_flag() -> None:
         dataclasses.replace(data, episode_lengths=np.array([3, 1]))
 
 
+def test_jittered_subsample_keeps_one_row_per_window() -> None:
+    # One trajectory of 23 rows and one of 7: windows of 5 rows, the last of each shorter.
+    lengths = [23, 7]
+    ids = np.repeat([0, 1], lengths)
+    n = len(ids)
+    data = ExpertData(
+        obs=np.arange(n, dtype=float)[:, None],
+        acts=np.zeros(n, dtype=int),
+        next_obs=np.arange(n, dtype=float)[:, None] + 1,
+        terminated=np.isin(np.arange(n), [22, 29]),
+        truncated=np.zeros(n, dtype=bool),
+        rews=None,
+        trajectory_ids=ids,
+        episode_returns=None,
+        episode_lengths=np.array(lengths),
+    )
+    picks = set()
+    for seed in range(20):
+        rows = flat(data.subsample(5, jitter=True, seed=seed).obs)[:, 0].astype(int)
+        windows = [(0, 5), (5, 10), (10, 15), (15, 20), (20, 23), (23, 28), (28, 30)]
+        assert len(rows) == len(windows)
+        for row, (low, high) in zip(rows, windows, strict=True):
+            assert low <= row < high
+        picks.add(tuple(rows))
+        np.testing.assert_array_equal(flat(data.subsample(5, jitter=True, seed=seed).obs)[:, 0], rows)  # seeded
+    assert len(picks) > 10  # the draws differ across seeds
+    # Without jitter the first row of each window is kept.
+    np.testing.assert_array_equal(flat(data.subsample(5).obs)[:, 0], [0, 5, 10, 15, 20, 23, 28])
+    with pytest.raises(ValueError, match="'subsample_jitter' must be a bool"):
+        data.subsample(5, jitter="yes")  # type: ignore[arg-type]
+
+
 def test_selection_arguments() -> None:
     data = ExpertData(**small())
     assert data.subsample(1) is data

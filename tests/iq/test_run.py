@@ -249,6 +249,15 @@ def test_expert_selection_and_subsampling_are_applied(cartpole_demos, tmp_path):
     assert model.expert_buffer is not None
     expected = cartpole_demos.select_trajectories(2, seed=1).subsample(5)
     assert model.expert_buffer.buffer_size == len(expected)
+    stored = model.expert_buffer.observations[: len(expected), 0]
+    np.testing.assert_allclose(stored, np.asarray(expected.obs))
+    jittered = IQLearn(
+        "MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, expert_subsample=5, expert_subsample_jitter=True, seed=1
+    )
+    assert jittered.expert_buffer is not None
+    expected = cartpole_demos.subsample(5, jitter=True, seed=1)
+    np.testing.assert_allclose(jittered.expert_buffer.observations[: len(expected), 0], np.asarray(expected.obs))
+    assert not np.array_equal(np.asarray(expected.obs), np.asarray(cartpole_demos.subsample(5).obs))
 
 
 def test_soft_q_policy_samples_softmax_and_acts_greedily(cartpole_demos):
