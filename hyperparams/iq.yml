@@ -7,12 +7,14 @@
 # - expert_data: the demonstrations. A relative path is looked up from the working directory, then from the
 #   repository root, so the shipped expert_data/<env_id>.npz files resolve from anywhere.
 # - n_expert_trajectories: how many whole trajectories of the file are used (chosen by the run's seed;
-#   null: all); expert_subsample: keep every k-th transition of each.
+#   null: all); expert_subsample: keep every k-th transition of each; expert_subsample_jitter: keep one
+#   drawn at random in each window of k instead (same count, not phase-locked to a cycling expert).
 # - online: False learns from the demonstrations alone; n_timesteps (and --eval-freq, --save-freq) then
 #   count gradient steps and the env is only used for evaluation.
 #
 # Values follow the paper's reported settings (Garg et al. 2021, Appendix D), changed where the benchmarks
-# showed better (Pendulum: actor learning rate 3e-4). Measured results: docs/benchmarks.md.
+# showed better (Pendulum: actor learning rate 3e-4; CartPole: jittered subsampling). Measured results:
+# docs/benchmarks.md.
 
 # ---------------------------------------------------------------------------------------------------------
 # Discrete actions, offline: soft-Q learning, one demonstration, no target network, value term "expert".
@@ -24,6 +26,10 @@ CartPole-v1: &discrete-offline
   expert_data: expert_data/CartPole-v1.npz
   n_expert_trajectories: 1
   expert_subsample: 20
+  # One transition drawn at random in each window of 20 rather than the first: once balanced, the expert's
+  # actions cycle with period 2-4, and a fixed stride of 20 sees one phase of the cycle only (10 seeds:
+  # 404.5 +- 165.3 jittered, 289.6 +- 187.7 fixed; docs/benchmarks.md).
+  expert_subsample_jitter: True
   learning_rate: !!float 1e-4
   batch_size: 32
   ent_coef: 0.01
@@ -34,12 +40,14 @@ Acrobot-v1:
   n_timesteps: !!float 5e4
   expert_data: expert_data/Acrobot-v1.npz
   expert_subsample: 5
+  expert_subsample_jitter: False  # the benchmarked setting (docs/benchmarks.md)
 
 LunarLander-v3:
   <<: *discrete-offline
   n_timesteps: !!float 1e5  # the authors train 1e6 steps
   expert_data: expert_data/LunarLander-v3.npz
   expert_subsample: 5
+  expert_subsample_jitter: False  # the benchmarked setting (docs/benchmarks.md)
 
 # ---------------------------------------------------------------------------------------------------------
 # Discrete actions, online: soft-Q learning with the agent's own transitions (value term "mixture", chi^2
