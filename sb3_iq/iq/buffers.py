@@ -35,6 +35,7 @@ class _ExpertBufferMixin:
 
     initial_observations: Any
     _tensors: ReplayBufferSamples | None = None
+    _initial_tensor: th.Tensor | None = None
 
     def _fill(self, expert_data: ExpertData) -> None:
         n = len(expert_data)
@@ -89,7 +90,12 @@ class _ExpertBufferMixin:
         if isinstance(self.initial_observations, dict):
             normalized = buffer._normalize_obs(dict(self.initial_observations), env)
             return {key: buffer.to_torch(value) for key, value in normalized.items()}
-        return buffer.to_torch(buffer._normalize_obs(self.initial_observations, env))
+        if env is not None:
+            return buffer.to_torch(buffer._normalize_obs(self.initial_observations, env))
+        # Without VecNormalize the tensor never changes: made once ("v0" asks for it at every gradient step).
+        if self._initial_tensor is None:
+            self._initial_tensor = buffer.to_torch(self.initial_observations)
+        return self._initial_tensor
 
 
 class ExpertReplayBuffer(_ExpertBufferMixin, ReplayBuffer):
