@@ -13,7 +13,7 @@
 #   count gradient steps and the env is only used for evaluation.
 #
 # Values follow the paper's reported settings (Garg et al. 2021, Appendix D), changed where the benchmarks
-# showed better (Pendulum: actor learning rate 3e-4; CartPole: jittered subsampling). Measured results:
+# showed better (Pendulum: actor learning rate 3e-4; offline tasks: jittered subsampling). Measured results:
 # docs/benchmarks.md.
 
 # ---------------------------------------------------------------------------------------------------------
@@ -26,9 +26,10 @@ CartPole-v1: &discrete-offline
   expert_data: expert_data/CartPole-v1.npz
   n_expert_trajectories: 1
   expert_subsample: 20
-  # One transition drawn at random in each window of 20 rather than the first: once balanced, the expert's
-  # actions cycle with period 2-4, and a fixed stride of 20 sees one phase of the cycle only (10 seeds:
-  # 404.5 +- 165.3 jittered, 289.6 +- 187.7 fixed; docs/benchmarks.md).
+  # One transition drawn at random in each window rather than the first: once balanced, the CartPole expert's
+  # actions cycle with period 2-4, and a fixed stride of 20 sees one phase of the cycle only. Final returns
+  # (docs/benchmarks.md), jittered vs fixed: CartPole 404.5 vs 289.6 (10 seeds), Acrobot -97.1 vs -103.0
+  # (3 seeds), LunarLander 226.2 vs 108.4 (5 seeds).
   expert_subsample_jitter: True
   learning_rate: !!float 1e-4
   batch_size: 32
@@ -40,14 +41,12 @@ Acrobot-v1:
   n_timesteps: !!float 5e4
   expert_data: expert_data/Acrobot-v1.npz
   expert_subsample: 5
-  expert_subsample_jitter: False  # the benchmarked setting (docs/benchmarks.md)
 
 LunarLander-v3:
   <<: *discrete-offline
   n_timesteps: !!float 1e5  # the authors train 1e6 steps
   expert_data: expert_data/LunarLander-v3.npz
   expert_subsample: 5
-  expert_subsample_jitter: False  # the benchmarked setting (docs/benchmarks.md)
 
 # ---------------------------------------------------------------------------------------------------------
 # Discrete actions, online: soft-Q learning with the agent's own transitions (value term "mixture", chi^2
