@@ -71,6 +71,7 @@ TASKS: dict[str, Task] = {
     "lunarlander-offline": Task("LunarLander-v3", False, 1, 5, 100_000, 200.0),
     "lunarlander-offline-jitter": Task("LunarLander-v3", False, 1, 5, 100_000, 200.0, subsample_jitter=True),
     "lunarlander-offline-3": Task("LunarLander-v3", False, 3, 5, 100_000, 250.0),
+    "lunarlander-offline-3-jitter": Task("LunarLander-v3", False, 3, 5, 100_000, 250.0, subsample_jitter=True),
     "pendulum-online": Task("Pendulum-v1", True, 3, 1, 20_000, 0.9, normalised=True),
     "hopper-online": Task("Hopper-v5", True, 1, 1, 300_000, 0.9, normalised=True),
 }
