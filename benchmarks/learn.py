@@ -15,8 +15,8 @@ Usage::
     python benchmarks/learn.py --summary               # table of the recorded runs
     nohup python benchmarks/learn.py hopper-online --seeds 0 --progress-every 50000 > logs/hopper.log &
 
-``--progress-every N`` prints a 5-episode evaluation every N steps to follow a long run; those figures are
-for watching only: the recorded score is always the final policy's.
+``--progress-every N`` prints a 5-episode evaluation every N steps (SB3's ``EvalCallback``) to follow a long run;
+those figures are for watching only: the recorded score is always the final policy's.
 """
 
 from __future__ import annotations
@@ -35,9 +35,10 @@ import gymnasium as gym
 import numpy as np
 import stable_baselines3
 import torch as th
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 import sb3_iq
 from sb3_iq import ExpertData, IQLearn
@@ -75,24 +76,6 @@ TASKS: dict[str, Task] = {
     "pendulum-online": Task("Pendulum-v1", True, 3, 1, 20_000, 0.9, normalised=True),
     "hopper-online": Task("Hopper-v5", True, 1, 1, 300_000, 0.9, normalised=True),
 }
-
-
-class ProgressEval(BaseCallback):
-    """Prints a short deterministic evaluation every ``every`` steps (for watching a long run, not for scoring)."""
-
-    def __init__(self, env_id: str, every: int, seed: int) -> None:
-        super().__init__()
-        self.env = Monitor(gym.make(env_id))
-        self.env.reset(seed=30_000 + seed)
-        self.every = every
-        self.started = time.perf_counter()
-
-    def _on_step(self) -> bool:
-        if self.num_timesteps % self.every == 0:
-            mean_return, std_return = evaluate_policy(self.model, self.env, n_eval_episodes=5, deterministic=True)
-            elapsed = time.perf_counter() - self.started
-            print(f"  step {self.num_timesteps}: {mean_return:.1f} +- {std_return:.1f} ({elapsed:.0f} s)", flush=True)
-        return True
 
 
 def random_policy_return(env_id: str, n_episodes: int, seed: int) -> float:
@@ -138,7 +121,13 @@ def run(task_name: str, seed: int, overrides: dict[str, Any], eval_episodes: int
     kwargs = {**task.kwargs, **overrides}
     model = IQLearn("MlpPolicy", task.env_id, expert_data=demos, online=task.online, seed=seed, **kwargs)
     start = time.perf_counter()
-    model.learn(task.budget, callback=ProgressEval(task.env_id, progress_every, seed) if progress_every else None)
+    progress = None
+    if progress_every:
+        # SB3's EvalCallback, printing only (no best-model saving): the recorded score stays the final policy's.
+        watch_env = DummyVecEnv([lambda: Monitor(gym.make(task.env_id))])
+        watch_env.seed(30_000 + seed)
+        progress = EvalCallback(watch_env, n_eval_episodes=5, eval_freq=progress_every, deterministic=True, verbose=1)
+    model.learn(task.budget, callback=progress)
     train_seconds = time.perf_counter() - start
     eval_env = Monitor(gym.make(task.env_id))
     eval_env.reset(seed=10_000 + seed)
