@@ -37,7 +37,7 @@ class _ExpertBufferMixin:
     _tensors: ReplayBufferSamples | None = None
     _initial_tensor: th.Tensor | None = None
 
-    def _fill(self, expert_data: ExpertData) -> None:
+    def _fill(self, expert_data: ExpertData, initial_obs: Any = None) -> None:
         n = len(expert_data)
         buffer: Any = self
         observation_space, action_space = buffer.observation_space, buffer.action_space
@@ -47,11 +47,13 @@ class _ExpertBufferMixin:
             for key in buffer.observations:
                 buffer.observations[key][:, 0] = expert_data.obs[key].reshape(n, *buffer.obs_shape[key])
                 buffer.next_observations[key][:, 0] = expert_data.next_obs[key].reshape(n, *buffer.obs_shape[key])
-            self.initial_observations = {key: value.copy() for key, value in expert_data.initial_obs.items()}  # type: ignore[union-attr]
+            initial = expert_data.initial_obs if initial_obs is None else initial_obs
+            self.initial_observations = {key: np.array(value) for key, value in initial.items()}  # type: ignore[union-attr]
         else:
             buffer.observations[:, 0] = np.asarray(expert_data.obs).reshape(n, *buffer.obs_shape)
             buffer.next_observations[:, 0] = np.asarray(expert_data.next_obs).reshape(n, *buffer.obs_shape)
-            self.initial_observations = np.asarray(expert_data.initial_obs).copy()
+            initial = expert_data.initial_obs if initial_obs is None else initial_obs
+            self.initial_observations = np.array(initial)
         # (N, *act_shape) -> (N, 1, action_dim)
         actions = _scaled_actions(np.asarray(expert_data.acts), action_space)
         buffer.actions[:, 0] = actions.reshape(n, get_action_dim(action_space))
@@ -111,6 +113,7 @@ def make_expert_buffer(
     observation_space: spaces.Space,
     action_space: spaces.Space,
     device: th.device | str = "auto",
+    initial_obs: Any = None,
 ) -> ExpertReplayBuffer | ExpertDictReplayBuffer:
     """Build the expert buffer: one row per expert transition, raw observations, scaled Box actions.
 
@@ -118,6 +121,9 @@ def make_expert_buffer(
     :param observation_space: the agent's observation space (the data is checked against it)
     :param action_space: the agent's action space
     :param device: torch device of the sampled tensors
+    :param initial_obs: the trajectories' first observations, ``(n_trajectories, *obs_shape)`` (or a dict of
+        such arrays), for the "v0" value term; None takes ``expert_data.initial_obs``, the first row kept of
+        each trajectory, which after a jittered subsampling need not be its first state
     :return: a full buffer of ``len(expert_data)`` transitions
     """
     expert_data.check_spaces(observation_space, action_space)
@@ -130,5 +136,5 @@ def make_expert_buffer(
         n_envs=1,
         handle_timeout_termination=False,
     )
-    buffer._fill(expert_data)
+    buffer._fill(expert_data, initial_obs)
     return buffer

@@ -84,10 +84,16 @@ def load_expert_data(
     :param jitter: keep a random transition in each window of ``subsample`` instead of its first
     :return: the selected demonstrations
     """
+    data = _select_expert_data(expert_data, n_trajectories, seed)
+    if subsample != 1:
+        data = data.subsample(subsample, jitter=jitter, seed=seed)
+    return data
+
+
+def _select_expert_data(expert_data: ExpertDataLike, n_trajectories: int | None, seed: int) -> ExpertData:
+    """:func:`load_expert_data` without the subsampling: the chosen whole trajectories."""
     if isinstance(expert_data, str | pathlib.Path):
-        return ExpertData.load(
-            resolve_path(expert_data), n_trajectories=n_trajectories, subsample=subsample, seed=seed, subsample_jitter=jitter
-        )
+        return ExpertData.load(resolve_path(expert_data), n_trajectories=n_trajectories, seed=seed)
     if isinstance(expert_data, ExpertData):
         data = expert_data
     elif isinstance(expert_data, Sequence) and len(expert_data) > 0 and hasattr(expert_data[0], "acts"):
@@ -98,8 +104,6 @@ def load_expert_data(
         )
     if n_trajectories is not None:
         data = data.select_trajectories(n_trajectories, seed=seed)
-    if subsample != 1:
-        data = data.subsample(subsample, jitter=jitter, seed=seed)
     return data
 
 
@@ -233,7 +237,9 @@ class IQLearn(OffPolicyAlgorithm):
         ``kl`` (forward), ``reverse_kl`` (unbiased, Appendix C.3) or ``reverse_kl_dv`` (Donsker-Varadhan)
     :param alpha_chi: the chi^2 scale alpha (Appendix B.1): regulariser r^2 / (4 alpha)
     :param value_term: estimator of ``(1 - gamma) E_{p0}[V(s0)]``: ``"mixture"`` (half agent, half expert
-        transitions), ``"expert"`` (expert transitions), ``"v0"`` (the expert trajectories' initial states)
+        transitions), ``"expert"`` (expert transitions), ``"v0"`` (the expert trajectories' initial states,
+        taken before any subsampling) or ``"v0_expert"`` ((1 - gamma) times the mean V over the expert batch's
+        states, standing in for the initial states as the authors' code does for its "v0")
     :param chi2_on_agent: apply the chi^2 regulariser to the agent's samples as well as the expert's
         (Appendix D.1.2, F.1.1); only meaningful online with ``divergence="chi2"``
     :param use_target_network: compute V(s') with a target network (without one, V(s') is part of the
@@ -461,18 +467,17 @@ class IQLearn(OffPolicyAlgorithm):
             trajectories; ``n_expert_trajectories`` and ``expert_subsample`` apply
         """
         seed = self.seed if self.seed is not None else 0
-        data = _channel_first_like(
-            load_expert_data(
-                expert_data,
-                self.n_expert_trajectories,
-                self.expert_subsample,
-                seed,
-                getattr(self, "expert_subsample_jitter", False),  # absent from models saved by sb3-iq 0.1.0
-            ),
-            self.observation_space,
-        )
+        selected = _select_expert_data(expert_data, self.n_expert_trajectories, seed)
+        selected = _channel_first_like(selected, self.observation_space)
+        data = selected
+        if self.expert_subsample != 1:
+            jitter = getattr(self, "expert_subsample_jitter", False)  # absent from models saved by sb3-iq 0.1.0
+            data = selected.subsample(self.expert_subsample, jitter=jitter, seed=seed)
         self.expert_data = expert_data
-        self.expert_buffer = make_expert_buffer(data, self.observation_space, self.action_space, device=self.device)
+        # "v0" needs the trajectories' true first states, which a jittered subsample need not keep.
+        self.expert_buffer = make_expert_buffer(
+            data, self.observation_space, self.action_space, device=self.device, initial_obs=selected.initial_obs
+        )
 
     def _excluded_save_params(self) -> list[str]:
         # The demonstrations are data, not model: they are not pickled into the zip.
@@ -614,6 +619,10 @@ class IQLearn(OffPolicyAlgorithm):
         if self.value_term == "v0":
             assert initial_values is not None
             terms["value_loss"] = losses.initial_value_term(initial_values, self.gamma)
+        elif self.value_term == "v0_expert":
+            # The expert batch's states s stand in for s0 ~ p0 (what the authors' code calls "v0"): a biased
+            # estimate of (1 - gamma) E_{p0}[V(s0)], but over B states instead of one per demo.
+            terms["value_loss"] = losses.initial_value_term(values[:n], self.gamma)
         else:
             rows = slice(None) if self.value_term == "mixture" else slice(0, n)
             terms["value_loss"] = losses.value_difference_term(
@@ -633,8 +642,11 @@ class IQLearn(OffPolicyAlgorithm):
     def _gradient_penalty(self, batch: _Batch, q_of_inputs: Any) -> th.Tensor:
         """W1: gradient penalty at random interpolates of expert and agent inputs (Appendix B.1).
 
-        ``q_of_inputs(obs, actions)`` returns Q at the given (flat) inputs. Online the two ends are expert and
-        agent samples; offline (no agent samples) they are an expert transition's s and s'.
+        ``q_of_inputs(obs, actions)`` returns Q at the given (flat) inputs, ``(B,)`` or ``(n_critics, B)``. Online
+        the two ends are expert and agent samples; offline (no agent samples) they are an expert transition's s
+        and s'.
+
+        :return: ``(n_critics,)`` one penalty per Q-function (``(1,)`` for a single Q-network)
         """
         n = batch.n_expert
         assert isinstance(batch.observations, th.Tensor) and isinstance(batch.next_observations, th.Tensor)
@@ -651,10 +663,14 @@ class IQLearn(OffPolicyAlgorithm):
             act_hat = (eps * expert_act + (1 - eps) * other_act).requires_grad_(True)
             inputs.append(act_hat)
         q_hat = q_of_inputs(obs_hat, act_hat)
-        grads = th.autograd.grad(q_hat.sum(), inputs, create_graph=True)
-        # (B, obs_dim [+ act_dim]) gradient of Q with respect to its inputs
-        flat = th.cat([g.flatten(1) for g in grads], dim=1)
-        return losses.gradient_penalty(flat, self.lambda_gp)
+        q_hat = q_hat.reshape(-1, n)  # (n_critics, B)
+        penalties = []
+        for q_one in q_hat:
+            grads = th.autograd.grad(q_one.sum(), inputs, create_graph=True, retain_graph=True)
+            # (B, obs_dim [+ act_dim]) gradient of this Q with respect to its inputs
+            flat = th.cat([g.flatten(1) for g in grads], dim=1)
+            penalties.append(losses.gradient_penalty(flat, self.lambda_gp))
+        return th.stack(penalties)
 
     def _check_finite(self, names: list[str], values: list[float], gradient_step: int) -> None:
         bad = [name for name, value in zip(names, values, strict=True) if not math.isfinite(value)]
@@ -821,7 +837,7 @@ class IQLearnSoftQ(IQLearn):
             if self.divergence == "w1":
                 terms["gp_loss"] = self._gradient_penalty(
                     batch, lambda obs, act: self.policy.q_values(obs).gather(1, act.long()).flatten()
-                )
+                ).sum()
                 loss = loss + terms["gp_loss"]
                 terms["loss"] = loss
             if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
@@ -978,8 +994,11 @@ class IQLearnSAC(IQLearn):
             critic_loss = th.stack([t["loss"] for t in per_critic]).sum()
             assert isinstance(critic_loss, th.Tensor)
             if self.divergence == "w1":
-                terms["gp_loss"] = self._gradient_penalty(batch, lambda obs, act: self._critic_q(obs, act).sum(dim=0))
-                critic_loss = critic_loss + terms["gp_loss"]
+                # Each critic is its own Q-function and must be 1-Lipschitz on its own: one penalty per critic,
+                # summed like their objectives (a penalty on Q1 + Q2 would constrain only the sum).
+                penalties = self._gradient_penalty(batch, self._critic_q)  # (n_critics,)
+                terms["gp_loss"] = penalties.mean()
+                critic_loss = critic_loss + penalties.sum()
             terms["loss"] = critic_loss
             # SAC actor step (Lemma A.4) on expert and agent states (Appendix D.1.2), min over critics.
             actor_loss = (temperature * log_prob_s - q_pi.min(dim=0).values).mean()

@@ -20,9 +20,9 @@ from typing import Literal
 import torch as th
 
 Divergence = Literal["chi2", "tv", "w1", "hellinger", "js", "kl", "reverse_kl", "reverse_kl_dv"]
-ValueTerm = Literal["mixture", "expert", "v0"]
+ValueTerm = Literal["mixture", "expert", "v0", "v0_expert"]
 DIVERGENCES: tuple[str, ...] = ("chi2", "tv", "w1", "hellinger", "js", "kl", "reverse_kl", "reverse_kl_dv")
-VALUE_TERMS: tuple[str, ...] = ("mixture", "expert", "v0")
+VALUE_TERMS: tuple[str, ...] = ("mixture", "expert", "v0", "v0_expert")
 
 # Hellinger, Jensen-Shannon and forward KL have a phi that is only finite on part of the real line
 # (x > -1, x > -log 2 and x > 0). A freshly initialised Q-network puts implicit rewards on both sides
@@ -133,9 +133,11 @@ def expert_term(expert_reward: th.Tensor, divergence: str, alpha_chi: float = 0.
     :return: scalar loss
     """
     if divergence == "reverse_kl_dv":
-        # Appendix C.3, Donsker-Varadhan: phi = log E_{rho_E}[e^{-x}], a batch-level (biased) estimate.
+        # Appendix C.3, Donsker-Varadhan: KL(rho || rho_E) = sup_g E_rho[g] - log E_{rho_E}[e^g]; with g = -r
+        # this is sup_r -E_rho[r] - log E_{rho_E}[e^{-r}], so phi = -log E_{rho_E}[e^{-x}] (increasing in x, as
+        # Lemma C.2 needs; the appendix prints it without the minus sign). A batch-level (biased) estimate.
         log_batch = math.log(expert_reward.shape[0])
-        return -(th.logsumexp(-expert_reward, dim=0) - log_batch)
+        return th.logsumexp(-expert_reward, dim=0) - log_batch
     if divergence == "chi2" and not chi2_on_expert:
         return -expert_reward.mean()
     return -phi(expert_reward, divergence, alpha_chi).mean()

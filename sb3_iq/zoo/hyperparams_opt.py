@@ -20,8 +20,8 @@ DIVERGENCES: tuple[str, ...] = ("chi2", "hellinger", "js", "reverse_kl", "tv")
 #: Added for flat (``MlpPolicy``) observations only: its gradient penalty interpolates flat inputs.
 FLAT_ONLY_DIVERGENCES: tuple[str, ...] = ("w1",)
 #: Estimators of the value term; "mixture" needs the agent's samples (online).
-OFFLINE_VALUE_TERMS: tuple[str, ...] = ("expert", "v0")
-ONLINE_VALUE_TERMS: tuple[str, ...] = ("mixture", "expert", "v0")
+OFFLINE_VALUE_TERMS: tuple[str, ...] = ("expert", "v0", "v0_expert")
+ONLINE_VALUE_TERMS: tuple[str, ...] = ("mixture", "expert", "v0", "v0_expert")
 
 BATCH_SIZES: tuple[int, ...] = (32, 64, 128, 256, 512)
 TAUS: tuple[float, ...] = (0.005, 0.01, 0.05, 1.0)

@@ -81,8 +81,22 @@ def test_expert_term_chi2_full_and_linear_part():
 
 def test_expert_term_donsker_varadhan_is_batch_level():
     r = t(0.0, math.log(2.0))
-    # -log mean(e^{-x}) = -log((1 + 0.5) / 2)
-    assert losses.expert_term(r, "reverse_kl_dv").item() == pytest.approx(-math.log(0.75))
+    # phi_DV = -log mean(e^{-x}) = -log((1 + 0.5) / 2); the loss is -phi_DV = log 0.75
+    assert losses.expert_term(r, "reverse_kl_dv").item() == pytest.approx(math.log(0.75))
+
+
+@pytest.mark.parametrize("divergence", losses.DIVERGENCES)
+@pytest.mark.parametrize("chi2_on_expert", [True, False])
+def test_expert_term_rewards_expert_transitions(divergence, chi2_on_expert):
+    # Eq. 9 maximises E_{rho_E}[phi(r)] with phi increasing (Lemma C.2): raising an expert transition's
+    # implicit reward must lower the loss, for every divergence, wherever the rewards sit (the full chi^2 phi,
+    # x - x^2 / (4 alpha), only up to its maximum at x = 2 alpha = 1: beyond, the regulariser pulls r back).
+    for start in (-2.0, -0.3, 0.0, 0.4, 1.5):
+        if divergence == "chi2" and chi2_on_expert and start >= 1.0:
+            continue
+        r = th.full((4,), start, requires_grad=True)
+        (grad,) = th.autograd.grad(losses.expert_term(r, divergence, 0.5, chi2_on_expert), r)
+        assert (grad < 0).all(), (divergence, start, grad)
 
 
 def test_chi2_regulariser():

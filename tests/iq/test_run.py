@@ -67,6 +67,7 @@ def test_learns_runs_and_predicts(discrete, kind, online):
         dict(divergence="reverse_kl"),
         dict(divergence="reverse_kl_dv"),
         dict(value_term="v0"),
+        dict(value_term="v0_expert"),
         dict(value_term="expert", chi2_on_agent=False),
         dict(use_target_network=False),
         dict(tau=1.0, target_update_interval=10),
@@ -268,3 +269,61 @@ def test_soft_q_policy_samples_softmax_and_acts_greedily(cartpole_demos):
     # A very high temperature makes softmax(Q / alpha) nearly uniform: both actions get sampled often.
     sampled, _ = model.predict(obs, deterministic=False)
     assert 0.3 < sampled.mean() < 0.7
+
+
+def test_v0_uses_the_true_first_states_after_jittered_subsampling(cartpole_demos):
+    model = IQLearn(
+        "MlpPolicy",
+        "CartPole-v1",
+        expert_data=cartpole_demos,
+        online=False,
+        value_term="v0",
+        expert_subsample=5,
+        expert_subsample_jitter=True,
+        seed=1,
+    )
+    assert model.expert_buffer is not None
+    first_states = np.asarray(cartpole_demos.initial_obs)  # (n_trajectories, 4)
+    initial = model.expert_buffer.sample_initial_observations()
+    assert isinstance(initial, th.Tensor)
+    np.testing.assert_allclose(initial.numpy(), first_states)
+    # the first rows kept by the jittered subsample are not all first states, so the buffer must not use them
+    kept_first = np.asarray(cartpole_demos.subsample(5, jitter=True, seed=1).initial_obs)
+    assert not np.allclose(kept_first, first_states)
+
+
+@pytest.mark.parametrize("discrete", [True, False], ids=["soft_q", "sac"])
+def test_w1_penalises_each_critic_on_its_own(discrete, cartpole_demos, pendulum_demos):
+    policy_kwargs = dict(net_arch=[16, 16], n_critics=2) if not discrete else TINY
+    model = IQLearn(
+        "MlpPolicy",
+        "CartPole-v1" if discrete else "Pendulum-v1",
+        expert_data=cartpole_demos if discrete else pendulum_demos,
+        divergence="w1",
+        batch_size=8,
+        learning_starts=10,
+        policy_kwargs=policy_kwargs,
+        seed=0,
+    )
+    model.learn(20)
+    batch = model._sample_batch(8)
+    n_critics = 1 if discrete else 2
+    th.manual_seed(0)
+    if discrete:
+        penalties = model._gradient_penalty(batch, lambda obs, act: model.policy.q_values(obs).gather(1, act.long()).flatten())
+    else:
+        penalties = model._gradient_penalty(batch, model._critic_q)
+    assert penalties.shape == (n_critics,)
+    if not discrete:
+        # by hand: the same interpolates, each critic's own input gradient
+        th.manual_seed(0)
+        n = batch.n_expert
+        eps = th.rand(n, 1)
+        obs_hat = (eps * batch.observations[:n] + (1 - eps) * batch.observations[n:]).requires_grad_(True)
+        act_hat = (eps * batch.actions[:n] + (1 - eps) * batch.actions[n:]).requires_grad_(True)
+        for i, critic in enumerate(model.critic.q_networks):
+            q_one = critic(th.cat([obs_hat, act_hat], dim=1)).flatten()
+            grads = th.autograd.grad(q_one.sum(), [obs_hat, act_hat])
+            norms = th.cat(grads, dim=1).norm(2, dim=1)
+            expected = model.lambda_gp * ((norms - 1.0) ** 2).mean()
+            assert penalties[i].item() == pytest.approx(expected.item(), rel=1e-5)
