@@ -13,8 +13,8 @@
 #   count gradient steps and the env is only used for evaluation.
 #
 # Values follow the paper's reported settings (Garg et al. 2021, Appendix D), changed where the benchmarks
-# showed better (Pendulum: actor learning rate 3e-4; offline tasks: jittered subsampling). Measured results:
-# docs/benchmarks.md.
+# showed better (Pendulum: actor learning rate 3e-4, 2 gradient steps per env step; offline tasks: jittered
+# subsampling). Measured results: docs/benchmarks.md.
 
 # ---------------------------------------------------------------------------------------------------------
 # Discrete actions, offline: soft-Q learning, one demonstration, no target network, value term "expert".
@@ -78,6 +78,9 @@ Pendulum-v1:
   expert_subsample: 1
   learning_rate: !!float 3e-4
   actor_learning_rate: !!float 3e-4  # 3e-5 (the MuJoCo value) left Pendulum at a random return after 2e4 steps
+  # Two updates per env step: final returns over seeds 0-2 -206.5 +- 24.1 (worst -240.5) against -225.2 +- 50.9
+  # (worst -293.0) with one (benchmarks/learn.py, docs/benchmarks.md); twice the compute per env step.
+  gradient_steps: 2
   batch_size: 256
   ent_coef: 0.01
   tau: 0.005
@@ -85,7 +88,9 @@ Pendulum-v1:
   policy_kwargs: "dict(net_arch=[256, 256])"
 
 # MuJoCo: one demonstration, 5e5 env steps. value_term "v0" (the demonstrations' initial states) for
-# Hopper, Walker2d and Humanoid, "mixture" for HalfCheetah and Ant.
+# Hopper, Walker2d and Humanoid, "mixture" for HalfCheetah and Ant. The authors' code computes its "v0" over the
+# expert batch's states ("v0_expert" here); on Hopper (seed 0) that gave 1498 against 1699 with "v0", so "v0"
+# stays. Hopper over 3 seeds with these settings, 3e5 steps: 2117 +- 713 (docs/benchmarks.md).
 Hopper-v5: &mujoco
   n_timesteps: !!float 5e5
   policy: 'MlpPolicy'
