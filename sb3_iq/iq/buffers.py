@@ -41,18 +41,17 @@ class _ExpertBufferMixin:
         n = len(expert_data)
         buffer: Any = self
         observation_space, action_space = buffer.observation_space, buffer.action_space
+        initial = expert_data.initial_obs if initial_obs is None else initial_obs
         # (N, *shape) -> (N, n_envs=1, *shape), the layout of SB3's buffers
         if isinstance(observation_space, spaces.Dict):
             assert isinstance(expert_data.obs, dict) and isinstance(expert_data.next_obs, dict)
             for key in buffer.observations:
                 buffer.observations[key][:, 0] = expert_data.obs[key].reshape(n, *buffer.obs_shape[key])
                 buffer.next_observations[key][:, 0] = expert_data.next_obs[key].reshape(n, *buffer.obs_shape[key])
-            initial = expert_data.initial_obs if initial_obs is None else initial_obs
             self.initial_observations = {key: np.array(value) for key, value in initial.items()}  # type: ignore[union-attr]
         else:
             buffer.observations[:, 0] = np.asarray(expert_data.obs).reshape(n, *buffer.obs_shape)
             buffer.next_observations[:, 0] = np.asarray(expert_data.next_obs).reshape(n, *buffer.obs_shape)
-            initial = expert_data.initial_obs if initial_obs is None else initial_obs
             self.initial_observations = np.array(initial)
         # (N, *act_shape) -> (N, 1, action_dim)
         actions = _scaled_actions(np.asarray(expert_data.acts), action_space)
