@@ -28,7 +28,7 @@ CartPole-v1: &discrete-offline
   expert_subsample: 20
   # One transition drawn at random in each window rather than the first: once balanced, the CartPole expert's
   # actions cycle with period 2-4, and a fixed stride of 20 sees one phase of the cycle only. Final returns
-  # (docs/benchmarks.md), jittered vs fixed: CartPole 404.5 vs 289.6 (10 seeds), Acrobot -97.1 vs -103.0
+  # (docs/benchmarks.md), jittered vs fixed: CartPole 326.2 vs 252.2 (20 seeds), Acrobot -97.1 vs -103.0
   # (3 seeds), LunarLander 226.2 vs 108.4 (5 seeds); with 3 LunarLander demos 253.7 vs 247.4 (3 seeds).
   expert_subsample_jitter: True
   learning_rate: !!float 1e-4
