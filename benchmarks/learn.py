@@ -12,6 +12,7 @@ Usage::
     python benchmarks/learn.py cartpole-offline --seeds 0 1 2
     python benchmarks/learn.py pendulum-online --seeds 0 1 2
     python benchmarks/learn.py cartpole-offline --seeds 0 --set learning_rate=1e-3 --set ent_coef=0.001
+    python benchmarks/learn.py cartpole-offline-jitter --seeds 0 --budget 100000   # train longer than the task's budget
     python benchmarks/learn.py --summary               # table of the recorded runs
     nohup python benchmarks/learn.py hopper-online --seeds 0 --progress-every 50000 > logs/hopper.log &
 
@@ -70,6 +71,8 @@ TASKS: dict[str, Task] = {
     "cartpole-offline-3-jitter": Task("CartPole-v1", False, 3, 20, 20_000, 475.0, subsample_jitter=True),
     "cartpole-offline-7-jitter": Task("CartPole-v1", False, 7, 20, 20_000, 475.0, subsample_jitter=True),
     "cartpole-offline-10-jitter": Task("CartPole-v1", False, 10, 20, 20_000, 475.0, subsample_jitter=True),
+    "cartpole-offline-1-full": Task("CartPole-v1", False, 1, 1, 20_000, 475.0),  # every step of one demo
+    "cartpole-offline-10-full": Task("CartPole-v1", False, 10, 1, 20_000, 475.0),
     "acrobot-offline": Task("Acrobot-v1", False, 1, 5, 50_000, -80.0),
     "acrobot-offline-jitter": Task("Acrobot-v1", False, 1, 5, 50_000, -80.0, subsample_jitter=True),
     "lunarlander-offline": Task("LunarLander-v3", False, 1, 5, 100_000, 200.0),
@@ -108,8 +111,16 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
     return overrides
 
 
-def run(task_name: str, seed: int, overrides: dict[str, Any], eval_episodes: int, progress_every: int = 0) -> dict[str, Any]:
+def run(
+    task_name: str,
+    seed: int,
+    overrides: dict[str, Any],
+    eval_episodes: int,
+    progress_every: int = 0,
+    budget: int | None = None,
+) -> dict[str, Any]:
     task = TASKS[task_name]
+    budget = task.budget if budget is None else budget
     demos_path = REPO / "expert_data" / f"{task.env_id}.npz"
     demos = ExpertData.load(
         demos_path,
@@ -130,7 +141,7 @@ def run(task_name: str, seed: int, overrides: dict[str, Any], eval_episodes: int
         watch_env = DummyVecEnv([lambda: Monitor(gym.make(task.env_id))])
         watch_env.seed(30_000 + seed)
         progress = EvalCallback(watch_env, n_eval_episodes=5, eval_freq=progress_every, deterministic=True, verbose=1)
-    model.learn(task.budget, callback=progress)
+    model.learn(budget, callback=progress)
     train_seconds = time.perf_counter() - start
     eval_env = Monitor(gym.make(task.env_id))
     eval_env.reset(seed=10_000 + seed)
@@ -148,7 +159,7 @@ def run(task_name: str, seed: int, overrides: dict[str, Any], eval_episodes: int
         random_return=random_return,
         demo_returns=[float(r) for r in (demos.episode_returns if demos.episode_returns is not None else [])],
         demo_transitions=len(demos),
-        budget=task.budget,
+        budget=budget,
         eval_episodes=eval_episodes,
         train_seconds=round(train_seconds, 1),
         machine=f"{platform.processor() or platform.machine()}, torch threads {th.get_num_threads()}",
@@ -156,18 +167,21 @@ def run(task_name: str, seed: int, overrides: dict[str, Any], eval_episodes: int
     )
 
 
-def done_runs() -> set[tuple[str, int, str]]:
+def done_runs() -> set[tuple[str, int, str, int]]:
     if not RESULTS.exists():
         return set()
     rows = [json.loads(line) for line in RESULTS.read_text().splitlines() if line.strip()]
-    return {(r["task"], r["seed"], json.dumps(r["overrides"], sort_keys=True)) for r in rows}
+    return {(r["task"], r["seed"], json.dumps(r["overrides"], sort_keys=True), r["budget"]) for r in rows}
 
 
 def summary() -> None:
     rows = [json.loads(line) for line in RESULTS.read_text().splitlines() if line.strip()] if RESULTS.exists() else []
     groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
     for row in rows:
-        groups[(row["task"], json.dumps(row["overrides"], sort_keys=True))].append(row)
+        overrides = json.dumps(row["overrides"], sort_keys=True)
+        if row["budget"] != TASKS[row["task"]].budget:
+            overrides += f" budget={row['budget']}"
+        groups[(row["task"], overrides)].append(row)
     print(f"{'task':24s} {'overrides':48s} {'seeds':>5s} {'return':>16s} {'norm.':>6s} {'target':>7s}")
     for (task_name, overrides), runs in sorted(groups.items()):
         returns = [r["mean_return"] for r in runs]
@@ -185,6 +199,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override an IQLearn argument")
     parser.add_argument("--eval-episodes", type=int, default=50)
+    parser.add_argument("--budget", type=int, default=None, help="steps to train instead of the task's own budget")
     parser.add_argument("--progress-every", type=int, default=0, metavar="N", help="print a 5-episode eval every N steps")
     parser.add_argument("--summary", action="store_true", help="print the recorded results and exit")
     args = parser.parse_args()
@@ -195,11 +210,12 @@ def main() -> None:
     overrides = parse_overrides(args.set)
     finished = done_runs()
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    budget = TASKS[args.task].budget if args.budget is None else args.budget
     for seed in args.seeds:
-        if (args.task, seed, json.dumps(overrides, sort_keys=True)) in finished:
-            print(f"{args.task} seed {seed} {overrides}: already recorded")
+        if (args.task, seed, json.dumps(overrides, sort_keys=True), budget) in finished:
+            print(f"{args.task} seed {seed} {overrides} budget {budget}: already recorded")
             continue
-        result = run(args.task, seed, overrides, args.eval_episodes, args.progress_every)
+        result = run(args.task, seed, overrides, args.eval_episodes, args.progress_every, budget)
         print(json.dumps(result), flush=True)
         with RESULTS.open("a") as out:
             out.write(json.dumps(result) + "\n")
