@@ -21,21 +21,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import time
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import stable_baselines3
 import torch as th
-from learn import REPO, TASKS
+from learn import REPO, TASKS, provenance
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.torch_layers import create_mlp
 
-import sb3_iq
 from sb3_iq import ExpertData
 
 RESULTS = Path(__file__).resolve().parent / "results" / "bc.jsonl"
@@ -97,8 +94,7 @@ def run(task_name: str, seed: int, learning_rate: float, batch_size: int, eval_e
         batch_size=batch_size,
         eval_episodes=eval_episodes,
         train_seconds=round(train_seconds, 1),
-        machine=f"{platform.processor() or platform.machine()}, torch threads {th.get_num_threads()}",
-        versions=dict(sb3_iq=sb3_iq.__version__, stable_baselines3=stable_baselines3.__version__, torch=th.__version__),
+        **provenance(),
     )
 
 

@@ -111,6 +111,14 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
     return overrides
 
 
+def provenance() -> dict[str, Any]:
+    """The machine and package versions recorded beside every result row."""
+    return dict(
+        machine=f"{platform.processor() or platform.machine()}, torch threads {th.get_num_threads()}",
+        versions=dict(sb3_iq=sb3_iq.__version__, stable_baselines3=stable_baselines3.__version__, torch=th.__version__),
+    )
+
+
 def run(
     task_name: str,
     seed: int,
@@ -162,8 +170,7 @@ def run(
         budget=budget,
         eval_episodes=eval_episodes,
         train_seconds=round(train_seconds, 1),
-        machine=f"{platform.processor() or platform.machine()}, torch threads {th.get_num_threads()}",
-        versions=dict(sb3_iq=sb3_iq.__version__, stable_baselines3=stable_baselines3.__version__, torch=th.__version__),
+        **provenance(),
     )
 
 
