@@ -55,7 +55,7 @@ def run(task_name: str, seed: int, learning_rate: float, batch_size: int, eval_e
     if task.online:
         raise ValueError(f"{task_name} is an online task: BC here is the offline baseline")
     demos = ExpertData.load(
-        REPO / "expert_data" / f"{task.env_id}.npz",
+        REPO / "expert_data" / (task.demo_file or f"{task.env_id}.npz"),
         n_trajectories=task.n_trajectories,
         subsample=task.subsample,
         seed=seed,

@@ -61,6 +61,7 @@ class Task:
     normalised: bool = False
     kwargs: dict[str, Any] = field(default_factory=dict)
     subsample_jitter: bool = False  # one random row per window of `subsample` rows instead of the first
+    demo_file: str | None = None  # file in expert_data/ (None: <env_id>.npz)
 
 
 TASKS: dict[str, Task] = {
@@ -73,6 +74,15 @@ TASKS: dict[str, Task] = {
     "cartpole-offline-10-jitter": Task("CartPole-v1", False, 10, 20, 20_000, 475.0, subsample_jitter=True),
     "cartpole-offline-1-full": Task("CartPole-v1", False, 1, 1, 20_000, 475.0),  # every step of one demo
     "cartpole-offline-10-full": Task("CartPole-v1", False, 10, 1, 20_000, 475.0),
+    "cartpole-offline-ppo-jitter": Task(
+        "CartPole-v1", False, 1, 20, 20_000, 475.0, subsample_jitter=True, demo_file="CartPole-v1_ppo.npz"
+    ),
+    "cartpole-offline-ppo-3-jitter": Task(
+        "CartPole-v1", False, 3, 20, 20_000, 475.0, subsample_jitter=True, demo_file="CartPole-v1_ppo.npz"
+    ),
+    "cartpole-offline-ppo-7-jitter": Task(
+        "CartPole-v1", False, 7, 20, 20_000, 475.0, subsample_jitter=True, demo_file="CartPole-v1_ppo.npz"
+    ),
     "acrobot-offline": Task("Acrobot-v1", False, 1, 5, 50_000, -80.0),
     "acrobot-offline-jitter": Task("Acrobot-v1", False, 1, 5, 50_000, -80.0, subsample_jitter=True),
     "lunarlander-offline": Task("LunarLander-v3", False, 1, 5, 100_000, 200.0),
@@ -129,7 +139,7 @@ def run(
 ) -> dict[str, Any]:
     task = TASKS[task_name]
     budget = task.budget if budget is None else budget
-    demos_path = REPO / "expert_data" / f"{task.env_id}.npz"
+    demos_path = REPO / "expert_data" / (task.demo_file or f"{task.env_id}.npz")
     demos = ExpertData.load(
         demos_path,
         n_trajectories=task.n_trajectories,

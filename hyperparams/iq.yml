@@ -14,22 +14,28 @@
 #
 # Values follow the paper's reported settings (Garg et al. 2021, Appendix D), changed where the benchmarks
 # showed better (Pendulum: actor learning rate 3e-4, 2 gradient steps per env step; offline tasks: jittered
-# subsampling). Measured results: docs/benchmarks.md.
+# subsampling; CartPole: a centred expert and 7 demos). Measured results: docs/benchmarks.md.
 
 # ---------------------------------------------------------------------------------------------------------
-# Discrete actions, offline: soft-Q learning, one demonstration, no target network, value term "expert".
+# Discrete actions, offline: soft-Q learning, the paper's subsampling, no target network, value term "expert".
 # ---------------------------------------------------------------------------------------------------------
 CartPole-v1: &discrete-offline
   n_timesteps: !!float 2e4  # gradient steps
   policy: 'MlpPolicy'
   online: False
-  expert_data: expert_data/CartPole-v1.npz
-  n_expert_trajectories: 1
+  # RL Zoo's PPO expert, sampled from its stochastic policy: it balances at the track centre, where every episode
+  # starts. The DQN expert (expert_data/CartPole-v1.npz) parks the cart at x = -0.41 and imitation of it fails
+  # from the reset states on some seeds.
+  expert_data: expert_data/CartPole-v1_ppo.npz
+  # 7 demos, a count of the paper's Fig. 2 (1 / 3 / 7 / 10 / 15): final returns over 20 seeds
+  # (benchmarks/learn.py cartpole-offline-ppo{,-7}-jitter, docs/benchmarks.md) 490.7 with 7 (19 of 20 seeds at
+  # >= 475), 387.1 with 1 (9 of 20); the paper reports 500 and 459 (best evaluations during training).
+  n_expert_trajectories: 7
   expert_subsample: 20
-  # One transition drawn at random in each window rather than the first: once balanced, the CartPole expert's
+  # One transition drawn at random in each window rather than the first: once balanced, the DQN expert's
   # actions cycle with period 2-4, and a fixed stride of 20 sees one phase of the cycle only. Final returns
-  # (docs/benchmarks.md), jittered vs fixed: CartPole 326.2 vs 252.2 (20 seeds), Acrobot -97.1 vs -103.0
-  # (3 seeds), LunarLander 226.2 vs 108.4 (5 seeds); with 3 LunarLander demos 253.7 vs 247.4 (3 seeds).
+  # (docs/benchmarks.md), jittered vs fixed: CartPole (DQN expert) 326.2 vs 252.2 (20 seeds), Acrobot -97.1 vs
+  # -103.0 (3 seeds), LunarLander 226.2 vs 108.4 (5 seeds); with 3 LunarLander demos 253.7 vs 247.4 (3 seeds).
   expert_subsample_jitter: True
   learning_rate: !!float 1e-4
   batch_size: 32
@@ -40,12 +46,14 @@ Acrobot-v1:
   <<: *discrete-offline
   n_timesteps: !!float 5e4
   expert_data: expert_data/Acrobot-v1.npz
+  n_expert_trajectories: 1
   expert_subsample: 5
 
 LunarLander-v3:
   <<: *discrete-offline
   n_timesteps: !!float 1e5  # the authors train 1e6 steps
   expert_data: expert_data/LunarLander-v3.npz
+  n_expert_trajectories: 1
   expert_subsample: 5
 
 # ---------------------------------------------------------------------------------------------------------

@@ -43,6 +43,8 @@ class ExpertSpec:
     :param conf_file: RL Zoo hyperparameter file, relative to the repo (None: the Zoo's own file).
     :param n_timesteps: training budget (None: the Zoo's ``n_timesteps``).
     :param save_freq: checkpoint period in env steps (-1: none).
+    :param env_id: the env, when the demo's name (its key in ``EXPERTS`` and its file stem) is not the env id.
+    :param deterministic: record the expert's deterministic actions (False: sample its stochastic policy).
     """
 
     algo: str
@@ -51,14 +53,20 @@ class ExpertSpec:
     conf_file: str | None = None
     n_timesteps: int | None = None
     save_freq: int = -1
+    env_id: str | None = None
+    deterministic: bool = True
 
 
 MUJOCO = dict(algo="sac", n_episodes=25, conf_file="hyperparams/experts/sac.yml", save_freq=50_000)
 
 EXPERTS: dict[str, ExpertSpec] = {
-    # DQN, as the paper's offline experts (Appendix D.1.1): the PPO expert balances the pole so tightly that its
-    # states span about 1e-3 in velocity, and one subsampled demo of it does not generalise.
+    # DQN, as the paper's offline experts (Appendix D.1.1). It parks the cart at x = -0.41, away from the states
+    # every episode starts in, and offline imitation of it fails from the reset states on some seeds.
     "CartPole-v1": ExpertSpec(algo="dqn", n_episodes=100),
+    # The PPO expert of RL Zoo's ppo.yml, recorded with its stochastic policy (what the max-entropy model of IQ-Learn
+    # assumes of an expert, and RL Zoo's enjoy default for PPO). It keeps the cart at the track centre where every
+    # episode starts; the DQN expert above parks it at x = -0.41, far from the reset states (docs/benchmarks.md).
+    "CartPole-v1_ppo": ExpertSpec(algo="ppo", n_episodes=100, env_id="CartPole-v1", deterministic=False),
     "Acrobot-v1": ExpertSpec(algo="dqn", n_episodes=100),
     "LunarLander-v3": ExpertSpec(algo="ppo", n_episodes=100),
     "MountainCar-v0": ExpertSpec(algo="dqn", n_episodes=50),
@@ -77,13 +85,14 @@ def run_folder(env_id: str, spec: ExpertSpec) -> Path:
     return runs[-1] if runs else LOG_FOLDER / spec.algo / f"{env_id}_1"
 
 
-def train(env_id: str, spec: ExpertSpec, resume: Path | None = None, n_timesteps: int | None = None) -> None:
+def train(name: str, spec: ExpertSpec, resume: Path | None = None, n_timesteps: int | None = None) -> None:
     """Train the expert with ``python -m rl_zoo3.train`` unless its final model exists.
 
     :param resume: go on from this model zip (RL Zoo's ``-i``; the replay buffer is not kept, so the run starts
         with the Zoo's warm-up again): MuJoCo checkpoints are kept in ``expert_data/training/`` for that
     :param n_timesteps: steps of this run (default: the spec's, or the Zoo's ``n_timesteps``)
     """
+    env_id = spec.env_id or name
     if (run_folder(env_id, spec) / f"{env_id}.zip").exists():
         print(f"{env_id}: trained expert found in {run_folder(env_id, spec)}")
         return
@@ -91,7 +100,11 @@ def train(env_id: str, spec: ExpertSpec, resume: Path | None = None, n_timesteps
         raise SystemExit(f"{run_folder(env_id, spec)} holds an unfinished run: remove it or record from a checkpoint")
     cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", spec.algo, "--env", env_id, "-f", str(LOG_FOLDER)]
     if resume is not None:
-        cmd += ["-i", str(resume)]
+        # RL Zoo's -i loads the networks but not the replay buffer, and SB3 then acts uniformly at random for
+        # `learning_starts` steps to fill the empty buffer. For a trained policy that warm-up only fills the buffer
+        # with a random policy's data, and the first resumed try (Hopper, 10k random steps) had fallen from 1924 to
+        # 494 after 50k steps. With learning_starts 0 the resumed policy collects its own data from the first step.
+        cmd += ["-i", str(resume), "-params", "learning_starts:0"]
     if n_timesteps is not None:
         cmd += ["-n", str(n_timesteps)]
     cmd += ["--seed", str(spec.seed), "--num-threads", "1", "--eval-freq", "-1", "--save-freq", str(spec.save_freq)]
@@ -103,8 +116,9 @@ def train(env_id: str, spec: ExpertSpec, resume: Path | None = None, n_timesteps
     subprocess.run(cmd, check=True, cwd=REPO)
 
 
-def record(env_id: str, spec: ExpertSpec, checkpoint: int | None = None) -> None:
-    """Roll the expert out into ``expert_data/<env_id>.npz`` with ``sb3_iq.zoo record-expert``."""
+def record(name: str, spec: ExpertSpec, checkpoint: int | None = None) -> None:
+    """Roll the expert out into ``expert_data/<name>.npz`` with ``sb3_iq.zoo record-expert``."""
+    env_id = spec.env_id or name
     cmd = [sys.executable, "-m", "sb3_iq.zoo", "record-expert", "--algo", spec.algo, "--env", env_id]
     cmd += [
         "-f",
@@ -116,12 +130,12 @@ def record(env_id: str, spec: ExpertSpec, checkpoint: int | None = None) -> None
         "--seed",
         str(spec.seed),
     ]
-    cmd += ["--deterministic", "-o", str(REPO / "expert_data" / f"{env_id}.npz")]
+    cmd += ["--deterministic" if spec.deterministic else "--stochastic", "-o", str(REPO / "expert_data" / f"{name}.npz")]
     if checkpoint is not None:
         cmd += ["--load-checkpoint", str(checkpoint)]
     print("+", " ".join(cmd), flush=True)
     subprocess.run(cmd, check=True, cwd=REPO)
-    update_manifest(env_id, spec, checkpoint)
+    update_manifest(name, spec, checkpoint)
 
 
 def trained_steps(model_path: Path) -> int:
@@ -130,17 +144,18 @@ def trained_steps(model_path: Path) -> int:
         return int(json.loads(archive.read("data"))["num_timesteps"])
 
 
-def update_manifest(env_id: str, spec: ExpertSpec, checkpoint: int | None) -> None:
-    """Record how ``expert_data/<env_id>.npz`` was made in ``manifest.json`` and rewrite the README table."""
+def update_manifest(name: str, spec: ExpertSpec, checkpoint: int | None) -> None:
+    """Record how ``expert_data/<name>.npz`` was made in ``manifest.json`` and rewrite the README table."""
     from sb3_iq import ExpertData
 
-    path = REPO / "expert_data" / f"{env_id}.npz"
+    env_id = spec.env_id or name
+    path = REPO / "expert_data" / f"{name}.npz"
     data = ExpertData.load(path)
     folder = run_folder(env_id, spec)
     model_path = folder / (f"rl_model_{checkpoint}_steps.zip" if checkpoint is not None else f"{env_id}.zip")
     returns = np.asarray(data.episode_returns)
     manifest = json.loads(MANIFEST.read_text()) if MANIFEST.exists() else {}
-    command = f"python scripts/make_expert_data.py {env_id}"
+    command = f"python scripts/make_expert_data.py {name}"
     if checkpoint is not None:
         # Trained with the full budget and recorded from an earlier checkpoint (CPU time ran out)
         command = f"{command} --stage record --checkpoint {checkpoint}"
@@ -153,10 +168,12 @@ def update_manifest(env_id: str, spec: ExpertSpec, checkpoint: int | None) -> No
         args = dict(yaml.load(args_file.read_text(), Loader=yaml.UnsafeLoader))
         if args.get("trained_agent"):
             steps += trained_steps(REPO / args["trained_agent"])
-            resume = f"python scripts/make_expert_data.py {env_id} --stage train --resume {args['trained_agent']}"
+            resume = f"python scripts/make_expert_data.py {name} --stage train --resume {args['trained_agent']}"
             command = f"{resume} -n {trained_steps(model_path)} && {command}"
-    manifest[env_id] = dict(
+    manifest[name] = dict(
+        env=env_id,
         algo=spec.algo,
+        actions="deterministic" if spec.deterministic else "stochastic",
         training_steps=steps,
         seed=spec.seed,
         hyperparameters=spec.conf_file or f"rl_zoo3 {spec.algo}.yml",
@@ -177,19 +194,20 @@ def write_readme(manifest: dict) -> None:
         "# Shipped expert demonstrations",
         "",
         "Native `ExpertData` files (`.npz`, schema in [`docs/data_format.md`](../docs/data_format.md)), recorded with",
-        "`python -m sb3_iq.zoo record-expert ... --deterministic` from experts trained on these machines with RL Zoo's",
+        "`python -m sb3_iq.zoo record-expert` from experts trained on these machines with RL Zoo's",
         "hyperparameters (the model hub RL Zoo downloads pretrained agents from is unreachable here). Returns are the",
         "undiscounted returns of the recorded episodes. This table is written by `scripts/make_expert_data.py` from",
         "`manifest.json`; each row's command regenerates its file (training the expert first when it is not in",
         "`logs/experts`; a `--checkpoint` row records from that checkpoint of the full-budget run).",
         "",
-        "| env | expert | training steps | seed | return (mean +- std) | trajectories | transitions | time-limit ends | size"
-        " | command |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| file | env | expert, actions | training steps | seed | return (mean +- std) | trajectories | transitions"
+        " | time-limit ends | size | command |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for env_id, m in sorted(manifest.items()):
+    for name, m in sorted(manifest.items()):
         lines.append(
-            f"| {env_id} | {m['algo'].upper()} ({m['hyperparameters']}) | {m['training_steps']:,} | {m['seed']} "
+            f"| {name}.npz | {m['env']} | {m['algo'].upper()} ({m['hyperparameters']}), {m['actions']} "
+            f"| {m['training_steps']:,} | {m['seed']} "
             f"| {m['mean_return']:.1f} +- {m['std_return']:.1f} | {m['trajectories']} | {m['transitions']:,} "
             f"| {m['truncated_episodes']} | {m['file_bytes'] / 1e6:.2f} MB | `{m['command']}` |"
         )
@@ -198,9 +216,11 @@ def write_readme(manifest: dict) -> None:
 
 NOTES = """
 Notes:
-- CartPole's expert is DQN, as the paper's offline experts were (Appendix D.1.1): a PPO expert recorded first
-  balanced the pole so tightly that its states spanned about 1e-3 in velocity, and IQ-Learn (like BC) could not
-  generalise from one subsampled demonstration of it.
+- CartPole has two experts. `CartPole-v1.npz` is DQN, as the paper's offline experts were (Appendix D.1.1); it
+  parks the cart at x = -0.41 +- 0.13, away from the reset states (|x| < 0.05), and offline imitation of it fails
+  from the reset states on some seeds. `CartPole-v1_ppo.npz` is RL Zoo's PPO expert sampled from its stochastic
+  policy; it keeps the cart at x = 0.03 +- 0.02, where every episode starts. `hyperparams/iq.yml` uses the PPO file;
+  `docs/benchmarks.md` compares the two.
 - MuJoCo experts are SAC with RL Zoo's `-v4` settings copied to the `-v5` ids (`hyperparams/experts/sac.yml`); where
   the training steps are below RL Zoo's 1M, CPU time ran out (SAC ran at 40-120 steps/s on the two shared cores) and
   the demos come from the newest checkpoint. The Hopper expert (1924 +- 732, 19 of 25 episodes end by falling) is far
@@ -218,7 +238,7 @@ Notes:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("env_ids", nargs="*", help="env ids to regenerate (default: all)")
+    parser.add_argument("names", nargs="*", help="demos to regenerate, by file stem (default: all)")
     parser.add_argument("--stage", choices=["train", "record", "all"], default="all")
     parser.add_argument("--checkpoint", type=int, default=None, help="record from the checkpoint of this many steps")
     parser.add_argument("--list", action="store_true", help="list the experts and exit")
@@ -226,17 +246,17 @@ def main() -> None:
     parser.add_argument("-n", "--n-timesteps", type=int, default=None, help="training steps of this run")
     args = parser.parse_args()
     if args.list:
-        for env_id, spec in EXPERTS.items():
-            print(f"{env_id:16s} {spec}")
+        for name, spec in EXPERTS.items():
+            print(f"{name:16s} {spec}")
         return
-    for env_id in args.env_ids or list(EXPERTS):
-        if env_id not in EXPERTS:
-            raise SystemExit(f"unknown env id {env_id!r}; known: {', '.join(EXPERTS)}")
-        spec = EXPERTS[env_id]
+    for name in args.names or list(EXPERTS):
+        if name not in EXPERTS:
+            raise SystemExit(f"unknown demo {name!r}; known: {', '.join(EXPERTS)}")
+        spec = EXPERTS[name]
         if args.stage in ("train", "all"):
-            train(env_id, spec, args.resume, args.n_timesteps)
+            train(name, spec, args.resume, args.n_timesteps)
         if args.stage in ("record", "all"):
-            record(env_id, spec, args.checkpoint)
+            record(name, spec, args.checkpoint)
 
 
 if __name__ == "__main__":

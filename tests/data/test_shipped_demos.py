@@ -19,11 +19,14 @@ def test_every_file_is_in_the_manifest():
     assert sorted(path.stem for path in EXPERT_DATA.glob("*.npz")) == sorted(MANIFEST)
 
 
-@pytest.mark.parametrize("env_id", sorted(MANIFEST))
-def test_shipped_demo_loads_and_fits_its_env(env_id):
-    data = ExpertData.load(EXPERT_DATA / f"{env_id}.npz")
-    entry = MANIFEST[env_id]
+@pytest.mark.parametrize("name", sorted(MANIFEST))
+def test_shipped_demo_loads_and_fits_its_env(name):
+    data = ExpertData.load(EXPERT_DATA / f"{name}.npz")
+    entry = MANIFEST[name]
+    env_id = entry["env"]
+    assert name.split("_")[0] == env_id  # <env_id>.npz, or <env_id>_<expert>.npz for a second expert
     assert data.metadata["env_id"] == env_id
+    assert data.metadata["deterministic"] == str(entry["actions"] == "deterministic")
     assert data.n_trajectories == entry["trajectories"] >= 25
     assert len(data) == entry["transitions"]
     assert data.episode_returns is not None

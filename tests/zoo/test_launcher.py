@@ -83,11 +83,13 @@ def test_iq_yml_has_an_entry_per_env() -> None:
         assert {"expert_data", "n_expert_trajectories", "expert_subsample", "n_timesteps", "policy"} <= set(entry)
         if env_id != "atari":
             gym.spec(env_id)  # registered
-            assert entry["expert_data"] == f"expert_data/{env_id}.npz"
-    # The paper's offline discrete settings: one demonstration, subsampled.
-    for env_id, subsample in (("CartPole-v1", 20), ("Acrobot-v1", 5), ("LunarLander-v3", 5)):
+            # the shipped demo of this env: <env_id>.npz, or <env_id>_<expert>.npz for a second expert
+            assert entry["expert_data"] in (f"expert_data/{env_id}.npz", f"expert_data/{env_id}_ppo.npz")
+    # The paper's offline discrete settings: its subsampling, and a demo count of its Fig. 2.
+    for env_id, n_demos, subsample in (("CartPole-v1", 7, 20), ("Acrobot-v1", 1, 5), ("LunarLander-v3", 1, 5)):
         entry = config[env_id]
-        assert (entry["online"], entry["n_expert_trajectories"], entry["expert_subsample"]) == (False, 1, subsample)
+        assert (entry["online"], entry["n_expert_trajectories"], entry["expert_subsample"]) == (False, n_demos, subsample)
+        assert (REPO_ROOT / entry["expert_data"]).is_file()
         assert (entry["learning_rate"], entry["batch_size"], entry["ent_coef"]) == (1e-4, 32, 0.01)
     assert config["Pendulum-v1"]["n_expert_trajectories"] == 3
     values = {env_id: config[env_id]["value_term"] for env_id in ENV_IDS[5:]}
