@@ -54,8 +54,9 @@ def run(task_name: str, seed: int, learning_rate: float, batch_size: int, eval_e
     task = TASKS[task_name]
     if task.online:
         raise ValueError(f"{task_name} is an online task: BC here is the offline baseline")
+    demos_path = REPO / "expert_data" / (task.demo_file or f"{task.env_id}.npz")
     demos = ExpertData.load(
-        REPO / "expert_data" / (task.demo_file or f"{task.env_id}.npz"),
+        demos_path,
         n_trajectories=task.n_trajectories,
         subsample=task.subsample,
         seed=seed,
@@ -88,6 +89,7 @@ def run(task_name: str, seed: int, learning_rate: float, batch_size: int, eval_e
         mean_return=float(mean_return),
         std_return=float(std_return),
         train_accuracy=round(accuracy, 3),
+        demo_file=demos_path.name,
         demo_transitions=len(demos),
         budget=task.budget,
         learning_rate=learning_rate,

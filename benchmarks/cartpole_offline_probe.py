@@ -26,7 +26,7 @@ from stable_baselines3.common.monitor import Monitor
 
 from sb3_iq import ExpertData, IQLearn
 
-DEMOS = Path(__file__).resolve().parents[1] / "expert_data" / "CartPole-v1.npz"
+DEMOS = Path(__file__).resolve().parents[1] / "expert_data" / "CartPole-v1.npz"  # the DQN expert
 RESULTS = Path(__file__).resolve().parent / "results"
 
 

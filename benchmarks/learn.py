@@ -175,6 +175,7 @@ def run(
         normalised_score=float(score),
         expert_return=expert_return,
         random_return=random_return,
+        demo_file=demos_path.name,
         demo_returns=[float(r) for r in (demos.episode_returns if demos.episode_returns is not None else [])],
         demo_transitions=len(demos),
         budget=budget,

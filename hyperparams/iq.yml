@@ -29,13 +29,15 @@ CartPole-v1: &discrete-offline
   expert_data: expert_data/CartPole-v1_ppo.npz
   # 7 demos, a count of the paper's Fig. 2 (1 / 3 / 7 / 10 / 15): final returns over 20 seeds
   # (benchmarks/learn.py cartpole-offline-ppo{,-7}-jitter, docs/benchmarks.md) 490.7 with 7 (19 of 20 seeds at
-  # >= 475), 387.1 with 1 (9 of 20); the paper reports 500 and 459 (best evaluations during training).
+  # >= 475), 387.1 with 1 (9 of 20); the paper reports 500 and 459 (best evaluations during training). With 7
+  # demos behavioural cloning does as well (493.9); with 1 it gives 213.8.
   n_expert_trajectories: 7
   expert_subsample: 20
   # One transition drawn at random in each window rather than the first: once balanced, the DQN expert's
   # actions cycle with period 2-4, and a fixed stride of 20 sees one phase of the cycle only. Final returns
   # (docs/benchmarks.md), jittered vs fixed: CartPole (DQN expert) 326.2 vs 252.2 (20 seeds), Acrobot -97.1 vs
   # -103.0 (3 seeds), LunarLander 226.2 vs 108.4 (5 seeds); with 3 LunarLander demos 253.7 vs 247.4 (3 seeds).
+  # (Not compared with a fixed stride on the PPO file.)
   expert_subsample_jitter: True
   learning_rate: !!float 1e-4
   batch_size: 32

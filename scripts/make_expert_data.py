@@ -102,7 +102,7 @@ def train(name: str, spec: ExpertSpec, resume: Path | None = None, n_timesteps: 
     if resume is not None:
         # RL Zoo's -i loads the networks but not the replay buffer, and SB3 then acts uniformly at random for
         # `learning_starts` steps to fill the empty buffer. For a trained policy that warm-up only fills the buffer
-        # with a random policy's data, and the first resumed try (Hopper, 10k random steps) had fallen from 1924 to
+        # with a random policy's data; the first resumed try (Hopper, 10k random steps) had fallen from 1924 to
         # 494 after 50k steps. With learning_starts 0 the resumed policy collects its own data from the first step.
         cmd += ["-i", str(resume), "-params", "learning_starts:0"]
     if n_timesteps is not None:
@@ -206,7 +206,9 @@ def write_readme(manifest: dict) -> None:
     ]
     for name, m in sorted(manifest.items()):
         lines.append(
-            f"| {name}.npz | {m['env']} | {m['algo'].upper()} ({m['hyperparameters']}), {m['actions']} "
+            # entries written before a demo could be named apart from its env: recorded deterministically
+            f"| {name}.npz | {m.get('env', name)} | {m['algo'].upper()} ({m['hyperparameters']}), "
+            f"{m.get('actions', 'deterministic')} "
             f"| {m['training_steps']:,} | {m['seed']} "
             f"| {m['mean_return']:.1f} +- {m['std_return']:.1f} | {m['trajectories']} | {m['transitions']:,} "
             f"| {m['truncated_episodes']} | {m['file_bytes'] / 1e6:.2f} MB | `{m['command']}` |"
@@ -229,8 +231,9 @@ Notes:
   (`CKPT=expert_data/training/Hopper-v5_sac_200000_steps.zip`):
   `python scripts/make_expert_data.py Hopper-v5 --stage train --resume $CKPT -n 800000`, then
   `python scripts/make_expert_data.py Hopper-v5 --stage record` (RL Zoo's `-i` keeps the networks, not the buffer).
-  A first try (50k more steps from the Hopper checkpoint) recorded 494 +- 9: the resumed run restarts with RL Zoo's
-  10k random warm-up steps into an empty buffer and had not recovered by then, so that file was not shipped.
+  A first try (50k more steps from the Hopper checkpoint) recorded 494 +- 9: the resumed run restarted with RL Zoo's
+  10k random warm-up steps into an empty buffer and had not recovered by then, so that file was not shipped. A
+  resume now passes `-params learning_starts:0`, so that the trained policy collects the new buffer's data itself.
 - Walker2d-v5, Ant-v5 and Humanoid-v5 have no demos yet: there was no CPU time left for them in this session.
   `hyperparams/iq.yml` already has their entries.
 """

@@ -24,7 +24,7 @@ def test_shipped_demo_loads_and_fits_its_env(name):
     data = ExpertData.load(EXPERT_DATA / f"{name}.npz")
     entry = MANIFEST[name]
     env_id = entry["env"]
-    assert name.split("_")[0] == env_id  # <env_id>.npz, or <env_id>_<expert>.npz for a second expert
+    assert name == env_id or name.startswith(f"{env_id}_")  # <env_id>.npz, or <env_id>_<expert>.npz
     assert data.metadata["env_id"] == env_id
     assert data.metadata["deterministic"] == str(entry["actions"] == "deterministic")
     assert data.n_trajectories == entry["trajectories"] >= 25

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import inspect
+import json
 import os
 from pathlib import Path
 
@@ -19,6 +20,9 @@ from sb3_iq.zoo import ALGO_NAME, DEFAULT_CONFIG, REPO_ROOT, register
 from sb3_iq.zoo.__main__ import main, train_args
 from sb3_iq.zoo.hyperparams_opt import convert_iq_params, sample_iq_params
 from tests.zoo.helpers import CARTPOLE_OFFLINE, iq_cartpole_params, run_zoo
+
+#: expert_data/manifest.json: how each shipped demo file was made, keyed by file stem
+MANIFEST = json.loads((REPO_ROOT / "expert_data" / "manifest.json").read_text())
 
 ENV_IDS = [
     "CartPole-v1",
@@ -83,8 +87,11 @@ def test_iq_yml_has_an_entry_per_env() -> None:
         assert {"expert_data", "n_expert_trajectories", "expert_subsample", "n_timesteps", "policy"} <= set(entry)
         if env_id != "atari":
             gym.spec(env_id)  # registered
-            # the shipped demo of this env: <env_id>.npz, or <env_id>_<expert>.npz for a second expert
-            assert entry["expert_data"] in (f"expert_data/{env_id}.npz", f"expert_data/{env_id}_ppo.npz")
+            # the shipped demo of this env (<env_id>.npz, or <env_id>_<expert>.npz for a second expert), or the
+            # file the manifest will list once its expert is trained
+            stem = Path(entry["expert_data"]).stem
+            assert entry["expert_data"] == f"expert_data/{stem}.npz"
+            assert MANIFEST.get(stem, {"env": env_id})["env"] == env_id
     # The paper's offline discrete settings: its subsampling, and a demo count of its Fig. 2.
     for env_id, n_demos, subsample in (("CartPole-v1", 7, 20), ("Acrobot-v1", 1, 5), ("LunarLander-v3", 1, 5)):
         entry = config[env_id]
