@@ -77,6 +77,9 @@ TASKS: dict[str, Task] = {
     "cartpole-offline-ppo-jitter": Task(
         "CartPole-v1", False, 1, 20, 20_000, 475.0, subsample_jitter=True, demo_file="CartPole-v1_ppo.npz"
     ),
+    "cartpole-offline-ppo-deterministic-jitter": Task(
+        "CartPole-v1", False, 1, 20, 20_000, 475.0, subsample_jitter=True, demo_file="CartPole-v1_ppo-deterministic.npz"
+    ),
     "cartpole-offline-ppo-3-jitter": Task(
         "CartPole-v1", False, 3, 20, 20_000, 475.0, subsample_jitter=True, demo_file="CartPole-v1_ppo.npz"
     ),
@@ -91,6 +94,7 @@ TASKS: dict[str, Task] = {
     "lunarlander-offline-3-jitter": Task("LunarLander-v3", False, 3, 5, 100_000, 250.0, subsample_jitter=True),
     "pendulum-online": Task("Pendulum-v1", True, 3, 1, 20_000, 0.9, normalised=True),
     "hopper-online": Task("Hopper-v5", True, 1, 1, 300_000, 0.9, normalised=True),
+    "halfcheetah-online": Task("HalfCheetah-v5", True, 1, 1, 300_000, 0.9, normalised=True),
 }
 
 

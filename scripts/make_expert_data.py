@@ -63,10 +63,12 @@ EXPERTS: dict[str, ExpertSpec] = {
     # DQN, as the paper's offline experts (Appendix D.1.1). It parks the cart at x = -0.41, away from the states
     # every episode starts in, and offline imitation of it fails from the reset states on some seeds.
     "CartPole-v1": ExpertSpec(algo="dqn", n_episodes=100),
-    # The PPO expert of RL Zoo's ppo.yml, recorded with its stochastic policy (what the max-entropy model of IQ-Learn
-    # assumes of an expert, and RL Zoo's enjoy default for PPO). It keeps the cart at the track centre where every
+    # The PPO expert of RL Zoo's ppo.yml, recorded with its stochastic policy (the Boltzmann-like expert that the
+    # max-entropy model of IQ-Learn assumes; PPO is trained as that policy). It keeps the cart at the track centre where every
     # episode starts; the DQN expert above parks it at x = -0.41, far from the reset states (docs/benchmarks.md).
     "CartPole-v1_ppo": ExpertSpec(algo="ppo", n_episodes=100, env_id="CartPole-v1", deterministic=False),
+    # The same PPO expert recorded with its deterministic actions: a benchmark control for the stochastic recording.
+    "CartPole-v1_ppo-deterministic": ExpertSpec(algo="ppo", n_episodes=100, env_id="CartPole-v1"),
     "Acrobot-v1": ExpertSpec(algo="dqn", n_episodes=100),
     "LunarLander-v3": ExpertSpec(algo="ppo", n_episodes=100),
     "MountainCar-v0": ExpertSpec(algo="dqn", n_episodes=50),
