@@ -228,7 +228,8 @@ Notes:
 - MuJoCo experts are SAC with RL Zoo's `-v4` settings copied to the `-v5` ids (`hyperparams/experts/sac.yml`); where
   the training steps are below RL Zoo's 1M, CPU time ran out (SAC ran at 40-120 steps/s on the two shared cores) and
   the demos come from the newest checkpoint. The Hopper expert (1924 +- 732, 19 of 25 episodes end by falling) is far
-  below the paper's 3533; HalfCheetah (5912 at 150k steps) is above its 5098.
+  below the paper's 3533; HalfCheetah (5912 at 150k steps) is above its 5098; Walker2d (4102 +- 623 at 400k steps,
+  9 of 25 episodes end by falling) is below its 5275.
 - Those checkpoints are kept in `training/` (3 MB each) so that a later session can train on instead of starting over
   (`CKPT=expert_data/training/Hopper-v5_sac_200000_steps.zip`):
   `python scripts/make_expert_data.py Hopper-v5 --stage train --resume $CKPT -n 800000`, then
@@ -236,8 +237,8 @@ Notes:
   A first try (50k more steps from the Hopper checkpoint) recorded 494 +- 9: the resumed run restarted with RL Zoo's
   10k random warm-up steps into an empty buffer and had not recovered by then, so that file was not shipped. A
   resume now passes `-params learning_starts:0`, so that the trained policy collects the new buffer's data itself.
-- Walker2d-v5, Ant-v5 and Humanoid-v5 have no demos yet: there was no CPU time left for them in this session.
-  `hyperparams/iq.yml` already has their entries.
+- Ant-v5 and Humanoid-v5 have no demos yet: there was no CPU time left for them. `hyperparams/iq.yml` already has
+  their entries, and a run on them stops with a `FileNotFoundError` that names the missing file.
 """
 
 
