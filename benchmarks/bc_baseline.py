@@ -28,12 +28,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
-from learn import REPO, TASKS, provenance
+from learn import TASKS, provenance
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.torch_layers import create_mlp
-
-from sb3_iq import ExpertData
 
 RESULTS = Path(__file__).resolve().parent / "results" / "bc.jsonl"
 
@@ -54,14 +52,8 @@ def run(task_name: str, seed: int, learning_rate: float, batch_size: int, eval_e
     task = TASKS[task_name]
     if task.online:
         raise ValueError(f"{task_name} is an online task: BC here is the offline baseline")
-    demos_path = REPO / "expert_data" / (task.demo_file or f"{task.env_id}.npz")
-    demos = ExpertData.load(
-        demos_path,
-        n_trajectories=task.n_trajectories,
-        subsample=task.subsample,
-        seed=seed,
-        subsample_jitter=task.subsample_jitter,
-    )
+    demos_path = task.demos_path
+    demos = task.load_demos(seed)
     env = Monitor(gym.make(task.env_id))
     assert isinstance(env.action_space, gym.spaces.Discrete)
     th.manual_seed(seed)

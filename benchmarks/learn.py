@@ -63,6 +63,20 @@ class Task:
     subsample_jitter: bool = False  # one random row per window of `subsample` rows instead of the first
     demo_file: str | None = None  # file in expert_data/ (None: <env_id>.npz)
 
+    @property
+    def demos_path(self) -> Path:
+        return REPO / "expert_data" / (self.demo_file or f"{self.env_id}.npz")
+
+    def load_demos(self, seed: int) -> ExpertData:
+        """The task's demos as a run with this seed sees them: its trajectories, subsampled (and jittered) by seed."""
+        return ExpertData.load(
+            self.demos_path,
+            n_trajectories=self.n_trajectories,
+            subsample=self.subsample,
+            seed=seed,
+            subsample_jitter=self.subsample_jitter,
+        )
+
 
 TASKS: dict[str, Task] = {
     "cartpole-offline": Task("CartPole-v1", False, 1, 20, 20_000, 475.0),
@@ -143,14 +157,8 @@ def run(
 ) -> dict[str, Any]:
     task = TASKS[task_name]
     budget = task.budget if budget is None else budget
-    demos_path = REPO / "expert_data" / (task.demo_file or f"{task.env_id}.npz")
-    demos = ExpertData.load(
-        demos_path,
-        n_trajectories=task.n_trajectories,
-        subsample=task.subsample,
-        seed=seed,
-        subsample_jitter=task.subsample_jitter,
-    )
+    demos_path = task.demos_path
+    demos = task.load_demos(seed)
     expert = ExpertData.load(demos_path)
     assert expert.episode_returns is not None
     expert_return = float(np.mean(expert.episode_returns))
