@@ -45,6 +45,8 @@ class ExpertSpec:
     :param save_freq: checkpoint period in env steps (-1: none).
     :param env_id: the env, when the demo's name (its key in ``EXPERTS`` and its file stem) is not the env id.
     :param deterministic: record the expert's deterministic actions (False: sample its stochastic policy).
+    :param run_name: a folder of its own under ``logs/experts`` for the training run (None: ``logs/experts`` itself),
+        so that a second expert of the same algorithm and env is not mistaken for the first.
     """
 
     algo: str
@@ -55,6 +57,7 @@ class ExpertSpec:
     save_freq: int = -1
     env_id: str | None = None
     deterministic: bool = True
+    run_name: str | None = None
 
 
 MUJOCO = dict(algo="sac", n_episodes=25, conf_file="hyperparams/experts/sac.yml", save_freq=50_000)
@@ -78,13 +81,41 @@ EXPERTS: dict[str, ExpertSpec] = {
     "Walker2d-v5": ExpertSpec(**MUJOCO),  # type: ignore[arg-type]
     "Ant-v5": ExpertSpec(**MUJOCO),  # type: ignore[arg-type]
     "Humanoid-v5": ExpertSpec(**MUJOCO),  # type: ignore[arg-type]
+    # A second, independently trained expert per env (another algorithm or seed), recorded deterministically as
+    # RL Zoo's enjoy and record-expert do by default. benchmarks/grid.py reports on these and tunes on the ones above.
+    # (An A2C expert, rl_zoo3 a2c.yml seed 1, was tried first and rejected on its own return, 272.5 +- 19.9 of 500,
+    # before any imitation run.)
+    "CartPole-v1_ppo-s1": ExpertSpec(algo="ppo", n_episodes=100, seed=1, env_id="CartPole-v1", run_name="CartPole-v1_ppo-s1"),
+    "Acrobot-v1_ppo": ExpertSpec(algo="ppo", n_episodes=100, seed=1, env_id="Acrobot-v1", run_name="Acrobot-v1_ppo"),
+    "LunarLander-v3_ppo-s1": ExpertSpec(
+        algo="ppo", n_episodes=100, seed=1, env_id="LunarLander-v3", run_name="LunarLander-v3_ppo-s1"
+    ),
+    "Pendulum-v1_td3": ExpertSpec(algo="td3", n_episodes=50, seed=1, env_id="Pendulum-v1", run_name="Pendulum-v1_td3"),
+    "Hopper-v5_sac-s1": ExpertSpec(
+        **{**MUJOCO, "seed": 1, "env_id": "Hopper-v5", "run_name": "Hopper-v5_sac-s1", "n_timesteps": 500_000}  # type: ignore[arg-type]
+    ),
+    "HalfCheetah-v5_sac-s1": ExpertSpec(
+        **{**MUJOCO, "seed": 1, "env_id": "HalfCheetah-v5", "run_name": "HalfCheetah-v5_sac-s1", "n_timesteps": 300_000}  # type: ignore[arg-type]
+    ),
+    "Walker2d-v5_sac-s1": ExpertSpec(
+        **{**MUJOCO, "seed": 1, "env_id": "Walker2d-v5", "run_name": "Walker2d-v5_sac-s1", "n_timesteps": 500_000}  # type: ignore[arg-type]
+    ),
+    # Continuous-control envs that hyperparams/iq.yml does not list: the library defaults are checked on them.
+    "InvertedDoublePendulum-v5": ExpertSpec(**{**MUJOCO, "save_freq": 25_000}),  # type: ignore[arg-type]
+    "LunarLanderContinuous-v3": ExpertSpec(algo="sac", n_episodes=50, save_freq=50_000),
 }
+
+
+def log_folder(spec: ExpertSpec) -> Path:
+    """RL Zoo's ``-f`` folder of this expert's training run."""
+    return LOG_FOLDER / spec.run_name if spec.run_name else LOG_FOLDER
 
 
 def run_folder(env_id: str, spec: ExpertSpec) -> Path:
     """The newest RL Zoo run of this expert (``<env_id>_<N>`` with the largest N; ``_1`` when there is none)."""
-    runs = sorted((LOG_FOLDER / spec.algo).glob(f"{env_id}_*"), key=lambda path: int(path.name.rsplit("_", 1)[1]))
-    return runs[-1] if runs else LOG_FOLDER / spec.algo / f"{env_id}_1"
+    folder = log_folder(spec) / spec.algo
+    runs = sorted(folder.glob(f"{env_id}_*"), key=lambda path: int(path.name.rsplit("_", 1)[1]))
+    return runs[-1] if runs else folder / f"{env_id}_1"
 
 
 def train(name: str, spec: ExpertSpec, resume: Path | None = None, n_timesteps: int | None = None) -> None:
@@ -100,7 +131,7 @@ def train(name: str, spec: ExpertSpec, resume: Path | None = None, n_timesteps: 
         return
     if run_folder(env_id, spec).exists() and resume is None:
         raise SystemExit(f"{run_folder(env_id, spec)} holds an unfinished run: remove it or record from a checkpoint")
-    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", spec.algo, "--env", env_id, "-f", str(LOG_FOLDER)]
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", spec.algo, "--env", env_id, "-f", str(log_folder(spec))]
     if resume is not None:
         # RL Zoo's -i loads the networks but not the replay buffer, and SB3 then acts uniformly at random for
         # `learning_starts` steps to fill the empty buffer. For a trained policy that warm-up only fills the buffer
@@ -124,7 +155,7 @@ def record(name: str, spec: ExpertSpec, checkpoint: int | None = None) -> None:
     cmd = [sys.executable, "-m", "sb3_iq.zoo", "record-expert", "--algo", spec.algo, "--env", env_id]
     cmd += [
         "-f",
-        str(LOG_FOLDER),
+        str(log_folder(spec)),
         "--exp-id",
         run_folder(env_id, spec).name.rsplit("_", 1)[1],
         "--n-episodes",

@@ -18,3 +18,9 @@ Walker2d-v5:
 Humanoid-v5:
   <<: *mujoco-defaults
   n_timesteps: !!float 2e6
+
+# Not in RL Zoo's sac.yml (neither -v4 nor -v5): SAC's defaults with a shorter budget, ample for this task.
+InvertedDoublePendulum-v5:
+  n_timesteps: !!float 1e5
+  policy: 'MlpPolicy'
+  learning_starts: 10000
