@@ -16,13 +16,13 @@ import contextlib
 import dataclasses
 import os
 import pickle
-import uuid
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from sb3_iq.common.files import atomic_write
 from sb3_iq.data.types import (
     DATA_FIELDS,
     ExpertData,
@@ -104,19 +104,8 @@ def save(data: ExpertData, path: str | os.PathLike[str]) -> None:
     if path.suffix != NATIVE_SUFFIX:
         raise ValueError(f"{path}: the native format is written to a '{NATIVE_SUFFIX}' file, got suffix {path.suffix!r}")
     arrays = to_npz_dict(data)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # A unique name opened with "xb" (not tempfile.mkstemp, whose 0600 mode would stick to the result).
-    tmp_path = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
-    try:
-        with open(tmp_path, "xb") as file:
-            np.savez_compressed(file, **arrays)  # type: ignore[arg-type]  # (the stubs type **kwds like allow_pickle)
-            file.flush()
-            os.fsync(file.fileno())
-        os.replace(tmp_path, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp_path.unlink()
-        raise
+    with atomic_write(path) as file:
+        np.savez_compressed(file, **arrays)  # type: ignore[arg-type]  # (the stubs type **kwds like allow_pickle)
 
 
 def _read_npz(path: Path) -> dict[str, np.ndarray]:
@@ -220,6 +209,25 @@ def load_npz(path: str | os.PathLike[str]) -> ExpertData:
 
 # ------------------------------------------------------------ imitation trajectories
 
+#: What a reader does with an episode end it cannot tell apart: a ``done`` with no sign of whether the env terminated
+#: or a time limit cut the episode (imitation trajectories without infos, the authors' pickles without a time limit).
+UNKNOWN_ENDS = ("raise", "terminated", "truncated")
+
+
+def _check_unknown_ends(unknown_ends: str) -> None:
+    if unknown_ends not in UNKNOWN_ENDS:
+        raise ValueError(f"argument 'unknown_ends' must be one of {UNKNOWN_ENDS}, got {unknown_ends!r}")
+
+
+def _unknown_ends_error(how: str, trajectories: list[int]) -> ValueError:
+    shown = ", ".join(map(str, trajectories[:5])) + (", ..." if len(trajectories) > 5 else "")
+    return ValueError(
+        f"{len(trajectories)} trajectories ({shown}) end {how}, which a time-limit cut and a true termination both "
+        "give, and treating a cut as terminal sets V(s') = 0 where the episode went on. Pass max_episode_steps=<the "
+        "env's time limit> (or env=), keep the infos, or say what the ends are with unknown_ends='terminated' (an env "
+        "without a time limit) or unknown_ends='truncated'"
+    )
+
 
 def _traj_obs(value: Any) -> Any:
     """The observations of an imitation trajectory: an array, a dict, or an ``imitation`` ``DictObs``."""
@@ -232,21 +240,47 @@ def _traj_obs(value: Any) -> Any:
     return value
 
 
+def _truncated_by_infos(traj: Any) -> bool | None:
+    """``TimeLimit.truncated`` of a trajectory's last info (SB3's VecEnvs set it at every episode end), if present."""
+    infos = getattr(traj, "infos", None)
+    if infos is None or len(infos) == 0:
+        return None
+    last = infos[-1]
+    if isinstance(last, Mapping) and "TimeLimit.truncated" in last:
+        return bool(last["TimeLimit.truncated"])
+    return None
+
+
 def from_trajectories(
-    trajectories: Iterable[Any], source: str = "trajectories", metadata: Mapping[str, str] | None = None
+    trajectories: Iterable[Any],
+    source: str = "trajectories",
+    metadata: Mapping[str, str] | None = None,
+    max_episode_steps: int | None = None,
+    unknown_ends: str = "raise",
 ) -> ExpertData:
     """Convert ``imitation``-style trajectories (duck-typed).
 
     Each trajectory has ``obs`` with ``T+1`` rows (an array, a dict of arrays, or an ``imitation`` ``DictObs``,
-    that is, an object with a ``_d`` or ``d`` dict), ``acts`` with ``T >= 1`` rows, a bool ``terminal`` and
-    optionally ``rews`` (``T``,) (all trajectories or none); ``infos`` are ignored. Row ``t`` is
-    ``(obs[t], acts[t], rews[t], obs[t+1])``; the last row is ``terminated`` if ``terminal`` else ``truncated``.
+    that is, an object with a ``_d`` or ``d`` dict), ``acts`` with ``T >= 1`` rows, a bool ``terminal``, optionally
+    ``rews`` (``T``,) (all trajectories or none) and ``infos``. Row ``t`` is ``(obs[t], acts[t], rews[t], obs[t+1])``.
+
+    ``imitation`` sets ``terminal=True`` on every complete episode, time-limit cuts included, so the last row of a
+    trajectory is:
+
+    * ``truncated`` when ``terminal`` is False (an episode cut short);
+    * when ``terminal`` is True: as its last info's ``TimeLimit.truncated`` says (imitation's rollouts keep SB3's
+      infos); without it, ``truncated`` if the trajectory has ``max_episode_steps`` transitions and ``terminated``
+      otherwise; without either, as ``unknown_ends`` says (``"raise"``: a ``ValueError``).
 
     :param trajectories: the trajectories, in order.
     :param source: name of the origin, to start error messages with.
     :param metadata: string-to-string information for the result.
+    :param max_episode_steps: the env's time limit, if known.
+    :param unknown_ends: what a terminal end without infos or time limit is: ``"raise"``, ``"terminated"`` (an env
+        without a time limit) or ``"truncated"``.
     :return: the data.
     """
+    _check_unknown_ends(unknown_ends)
     with _source(source):
         trajectories = list(trajectories)
         if not trajectories:
@@ -255,7 +289,8 @@ def from_trajectories(
         next_parts: list[Observations] = []
         acts_parts: list[np.ndarray] = []
         rews_parts: list[np.ndarray] = []
-        ends: list[bool] = []
+        ends: list[bool] = []  # per trajectory: its last row is a true termination
+        unknown: list[int] = []  # trajectories whose end could not be told
         with_rews = [getattr(traj, "rews", None) is not None for traj in trajectories]
         if any(with_rews) and not all(with_rews):
             raise ValueError(
@@ -291,7 +326,18 @@ def from_trajectories(
                 if rews.shape != (n_steps,):
                     raise ValueError(f"field 'rews': trajectory {i} has rews of shape {rews.shape}, expected ({n_steps},)")
                 rews_parts.append(rews)
-            ends.append(bool(traj.terminal))
+            if not bool(traj.terminal):
+                ends.append(False)
+                continue
+            cut = _truncated_by_infos(traj)
+            if cut is None and max_episode_steps is not None:
+                cut = n_steps == max_episode_steps
+            if cut is None:
+                unknown.append(i)
+                cut = unknown_ends == "truncated"
+            ends.append(not cut)
+        if unknown and unknown_ends == "raise":
+            raise _unknown_ends_error("with terminal=True and no 'TimeLimit.truncated' in their last info", unknown)
         lengths = np.array([part.shape[0] for part in acts_parts], dtype=np.int64)
         terminated = np.zeros(int(lengths.sum()), dtype=bool)
         truncated = np.zeros_like(terminated)
@@ -347,15 +393,18 @@ def _authors_flags(value: Any, name: str) -> np.ndarray:
     return as_bool_array(arr, name)
 
 
-def from_authors_dict(d: Mapping[str, Any], source: str = "authors' dict", max_episode_steps: int | None = None) -> ExpertData:
+def from_authors_dict(
+    d: Mapping[str, Any], source: str = "authors' dict", max_episode_steps: int | None = None, unknown_ends: str = "raise"
+) -> ExpertData:
     """Convert the IQ-Learn authors' dict format.
 
     Keys (other keys are ignored): ``states``, ``next_states``, ``actions``, ``dones`` and optionally ``rewards``:
     one entry per trajectory (each a sequence of that trajectory's ``T_i`` per-step values), and ``lengths``:
     the ``T_i``. The format marks time-limit ends as done too and has no truncation information, so:
 
-    * a ``done`` flag on the last row of a trajectory is ``terminated``, except when the trajectory's length equals
-      ``max_episode_steps`` (then ``truncated``);
+    * a ``done`` flag on the last row of a trajectory is ``truncated`` when the trajectory's length equals
+      ``max_episode_steps``, ``terminated`` when it is shorter; without ``max_episode_steps``, it is as
+      ``unknown_ends`` says (``"raise"``: a ``ValueError``);
     * a last row without ``done`` is ``truncated`` (the trajectory was cut);
     * a ``done`` flag before the last row of a trajectory is an error.
 
@@ -364,8 +413,11 @@ def from_authors_dict(d: Mapping[str, Any], source: str = "authors' dict", max_e
     :param d: the dict.
     :param source: name of the origin (a file), to start error messages with.
     :param max_episode_steps: the env's time limit, if known.
+    :param unknown_ends: what a ``done`` end is when ``max_episode_steps`` is not given: ``"raise"``,
+        ``"terminated"`` (an env without a time limit) or ``"truncated"``.
     :return: the data.
     """
+    _check_unknown_ends(unknown_ends)
     with _source(source):
         if not isinstance(d, Mapping):
             raise ValueError(f"the authors' format is a dict, got {type(d).__name__}")
@@ -407,7 +459,13 @@ def from_authors_dict(d: Mapping[str, Any], source: str = "authors' dict", max_e
             row = int(np.flatnonzero(early)[0])
             traj = int(np.searchsorted(last_rows, row))
             raise ValueError(f"field 'dones': trajectory {traj} has a done flag before its last row (at row {row})")
-        at_limit = lengths == max_episode_steps if max_episode_steps is not None else np.zeros(n_traj, dtype=bool)
+        if max_episode_steps is not None:
+            at_limit = lengths == max_episode_steps
+        else:
+            done_ends = np.flatnonzero(dones[last_rows]).tolist()
+            if done_ends and unknown_ends == "raise":
+                raise _unknown_ends_error("with a done flag and no time limit is given", done_ends)
+            at_limit = np.full(n_traj, unknown_ends == "truncated")
         terminated = np.zeros(dones.shape[0], dtype=bool)
         truncated = np.zeros_like(terminated)
         terminated[last_rows] = dones[last_rows] & ~at_limit
@@ -454,13 +512,16 @@ def to_authors_dict(data: ExpertData) -> dict[str, Any]:
     }
 
 
-def load_authors_file(path: str | os.PathLike[str], max_episode_steps: int | None = None) -> ExpertData:
+def load_authors_file(
+    path: str | os.PathLike[str], max_episode_steps: int | None = None, unknown_ends: str = "raise"
+) -> ExpertData:
     """Read the authors' dict format from a pickle (``.pkl``/``.pickle``) or a ``.npy`` holding a pickled dict.
 
     Unpickling can execute arbitrary code: only read files you trust.
 
     :param path: the file.
     :param max_episode_steps: the env's time limit, if known (see :func:`from_authors_dict`).
+    :param unknown_ends: what a ``done`` end is without ``max_episode_steps`` (see :func:`from_authors_dict`).
     :return: the data.
     """
     path = Path(path)
@@ -475,7 +536,7 @@ def load_authors_file(path: str | os.PathLike[str], max_episode_steps: int | Non
                 d = pickle.load(file)
     except Exception as err:
         raise ValueError(f"{path}: cannot unpickle the file (truncated or corrupt?): {err!r}") from err
-    return from_authors_dict(d, source=str(path), max_episode_steps=max_episode_steps)
+    return from_authors_dict(d, source=str(path), max_episode_steps=max_episode_steps, unknown_ends=unknown_ends)
 
 
 # ------------------------------------------------------------------------- load
@@ -488,6 +549,15 @@ def _check_count(value: Any, name: str) -> None:
         raise ValueError(f"argument '{name}' must be >= 1, got {value}")
 
 
+def _env_time_limit(env: Any) -> int | None:
+    """``max_episode_steps`` of a gymnasium Env's or VecEnv's spec, if it has one."""
+    try:
+        spec = env.get_attr("spec", indices=[0])[0] if hasattr(env, "get_attr") else getattr(env, "spec", None)
+    except Exception:  # not every VecEnv can tell
+        return None
+    return getattr(spec, "max_episode_steps", None)
+
+
 def load(
     path: str | os.PathLike[str],
     n_trajectories: int | None = None,
@@ -497,25 +567,32 @@ def load(
     env: gym.Env | VecEnv | None = None,
     max_episode_steps: int | None = None,
     subsample_jitter: bool = False,
+    unknown_ends: str = "raise",
 ) -> ExpertData:
     """Load demonstrations, choosing the format by suffix: ``.npz`` native, ``.pkl``/``.pickle``/``.npy`` the
     authors' dict format (pickled: only with ``allow_pickle=True``).
 
-    First ``n_trajectories`` whole trajectories are picked (see :meth:`ExpertData.select_trajectories`), then every
+    A relative path that does not exist from the working directory is looked up among the shipped files, so
+    ``"expert_data/CartPole-v1.npz"`` loads from anywhere (see :func:`sb3_iq.paths.resolve_path`). First
+    ``n_trajectories`` whole trajectories are picked (see :meth:`ExpertData.select_trajectories`), then every
     ``subsample``-th row of each is kept (rows 0, k, 2k, ..., or one drawn at random in each window of k rows with
-    ``subsample_jitter``; see :meth:`ExpertData.subsample`), then the result is
-    checked against ``env``'s spaces.
+    ``subsample_jitter``; see :meth:`ExpertData.subsample`), then the result is checked against ``env``'s spaces.
 
     :param path: the file.
     :param n_trajectories: how many trajectories to keep, picked at random (None: all, in order).
     :param subsample: keep every ``subsample``-th transition of each trajectory (an int >= 1).
     :param seed: seed of the trajectory choice and of the jittered subsampling (``np.random.default_rng(seed)``).
     :param allow_pickle: allow reading pickles (the authors' format), which can execute code.
-    :param env: a gymnasium Env or VecEnv whose observation and action spaces the data must fit, or None.
+    :param env: a gymnasium Env or VecEnv whose observation and action spaces the data must fit, or None; its
+        spec's ``max_episode_steps`` is the time limit of the authors' format when ``max_episode_steps`` is not given.
     :param max_episode_steps: the env's time limit, for the authors' format only (see :func:`from_authors_dict`).
     :param subsample_jitter: keep a random row of each window of ``subsample`` rows instead of its first.
+    :param unknown_ends: the authors' format without a time limit: what a ``done`` end is (see
+        :func:`from_authors_dict`).
     :return: the data.
     """
+    from sb3_iq.paths import resolve_path
+
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in (NATIVE_SUFFIX, *PICKLE_SUFFIXES):
@@ -531,10 +608,14 @@ def load(
             raise ValueError(
                 "is a pickle, and unpickling executes code on load: pass allow_pickle=True only if you trust the file"
             )
+    with contextlib.suppress(FileNotFoundError):  # the readers say "no such file"
+        path = resolve_path(path)
     if suffix == NATIVE_SUFFIX:
         data = load_npz(path)
     else:
-        data = load_authors_file(path, max_episode_steps=max_episode_steps)
+        if max_episode_steps is None and env is not None:
+            max_episode_steps = _env_time_limit(env)
+        data = load_authors_file(path, max_episode_steps=max_episode_steps, unknown_ends=unknown_ends)
     with _source(str(path)):
         if n_trajectories is not None:
             data = data.select_trajectories(n_trajectories, seed=seed)

@@ -665,6 +665,7 @@ class ExpertData:
         env: gym.Env | VecEnv | None = None,
         max_episode_steps: int | None = None,
         subsample_jitter: bool = False,
+        unknown_ends: str = "raise",
     ) -> ExpertData:
         """Load demonstrations; see :func:`sb3_iq.data.io.load`."""
         from sb3_iq.data import io
@@ -678,6 +679,7 @@ class ExpertData:
             env=env,
             max_episode_steps=max_episode_steps,
             subsample_jitter=subsample_jitter,
+            unknown_ends=unknown_ends,
         )
 
     def save(self, path: str | os.PathLike[str]) -> None:
@@ -691,21 +693,32 @@ class ExpertData:
 
     @classmethod
     def from_trajectories(
-        cls, trajectories: Iterable[Any], source: str = "trajectories", metadata: Mapping[str, str] | None = None
+        cls,
+        trajectories: Iterable[Any],
+        source: str = "trajectories",
+        metadata: Mapping[str, str] | None = None,
+        max_episode_steps: int | None = None,
+        unknown_ends: str = "raise",
     ) -> ExpertData:
         """Convert ``imitation``-style trajectories; see :func:`sb3_iq.data.io.from_trajectories`."""
         from sb3_iq.data import io
 
-        return io.from_trajectories(trajectories, source=source, metadata=metadata)
+        return io.from_trajectories(
+            trajectories, source=source, metadata=metadata, max_episode_steps=max_episode_steps, unknown_ends=unknown_ends
+        )
 
     @classmethod
     def from_authors_dict(
-        cls, d: Mapping[str, Any], source: str = "authors' dict", max_episode_steps: int | None = None
+        cls,
+        d: Mapping[str, Any],
+        source: str = "authors' dict",
+        max_episode_steps: int | None = None,
+        unknown_ends: str = "raise",
     ) -> ExpertData:
         """Convert the IQ-Learn authors' dict format; see :func:`sb3_iq.data.io.from_authors_dict`."""
         from sb3_iq.data import io
 
-        return io.from_authors_dict(d, source=source, max_episode_steps=max_episode_steps)
+        return io.from_authors_dict(d, source=source, max_episode_steps=max_episode_steps, unknown_ends=unknown_ends)
 
     def to_authors_dict(self) -> dict[str, Any]:
         """Export to the IQ-Learn authors' dict format; see :func:`sb3_iq.data.io.to_authors_dict`."""

@@ -1,6 +1,17 @@
-"""IQ-Learn: the algorithm (:mod:`.iq_learn`), its objective (:mod:`.losses`), policies and expert buffer."""
+"""IQ-Learn: the shared base (:mod:`.base`), its two variants (:mod:`.soft_q`, :mod:`.sac`), the objective
+(:mod:`.losses`), policies and the expert buffer."""
 
-from sb3_iq.iq.iq_learn import IQLearn, IQLearnSAC, IQLearnSoftQ
+from sb3_iq.iq.base import IQLearn, NonFiniteLossError
 from sb3_iq.iq.policies import CnnSoftQPolicy, MultiInputSoftQPolicy, SoftQPolicy
+from sb3_iq.iq.sac import IQLearnSAC
+from sb3_iq.iq.soft_q import IQLearnSoftQ
 
-__all__ = ["CnnSoftQPolicy", "IQLearn", "IQLearnSAC", "IQLearnSoftQ", "MultiInputSoftQPolicy", "SoftQPolicy"]
+__all__ = [
+    "CnnSoftQPolicy",
+    "IQLearn",
+    "IQLearnSAC",
+    "IQLearnSoftQ",
+    "MultiInputSoftQPolicy",
+    "NonFiniteLossError",
+    "SoftQPolicy",
+]

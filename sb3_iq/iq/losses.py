@@ -25,10 +25,11 @@ DIVERGENCES: tuple[str, ...] = ("chi2", "tv", "w1", "hellinger", "js", "kl", "re
 VALUE_TERMS: tuple[str, ...] = ("mixture", "expert", "v0", "v0_expert")
 
 # Hellinger, Jensen-Shannon and forward KL have a phi that is only finite on part of the real line
-# (x > -1, x > -log 2 and x > 0). A freshly initialised Q-network puts implicit rewards on both sides
-# of those limits, so each phi is continued below the point where its slope reaches this value by its
-# tangent there. The continuation is concave, finite and keeps pushing x back into the domain; on the
-# domain's well-conditioned part phi is unchanged.
+# (x > -1, x > -log 2 and x > 0), and reverse KL's slope grows without bound as x falls. A freshly
+# initialised Q-network puts implicit rewards on both sides of those limits, so each phi is continued
+# below the point where its slope reaches this value by its tangent there. The continuation is concave,
+# finite, has a bounded slope and keeps pushing x back into the well-conditioned part, where phi is
+# unchanged.
 MAX_PHI_SLOPE = 10.0
 
 
@@ -114,8 +115,12 @@ def phi(x: th.Tensor, divergence: str, alpha_chi: float = 0.5) -> th.Tensor:
         return _tangent_continued(x, threshold, 1.0 + math.log(threshold), MAX_PHI_SLOPE, 1.0 + th.log(safe))
     if divergence == "reverse_kl":
         # Appendix C.3, the unbiased ("KL-fix") form: f(t) = t log t - t + 1 gives f*(u) = e^u - 1 and
-        # phi(x) = -f*(-x) = 1 - e^{-x} (the reference writes -e^{-x}: the same up to a constant).
-        return 1.0 - th.exp(-x)
+        # phi(x) = -f*(-x) = 1 - e^{-x} (the reference writes -e^{-x}: the same up to a constant). It is finite
+        # everywhere, but its slope e^{-x} is not bounded (about 5e8 at x = -20, inf in float32 at x = -100): it is
+        # continued by its tangent below the point where the slope reaches MAX_PHI_SLOPE, as the three above.
+        threshold = -math.log(MAX_PHI_SLOPE)
+        safe = th.clamp(x, min=threshold)
+        return _tangent_continued(x, threshold, 1.0 - MAX_PHI_SLOPE, MAX_PHI_SLOPE, 1.0 - th.exp(-safe))
     raise ValueError(f"Unknown divergence {divergence!r}: expected one of {DIVERGENCES}")
 
 

@@ -9,13 +9,13 @@ RL Zoo has no plugin mechanism: its scripts check ``--algo`` against the one sha
 
 from __future__ import annotations
 
-from sb3_iq.paths import REPO_ROOT
+from sb3_iq.paths import REPO_ROOT, hyperparams_path
 
 #: The name of IQ-Learn in RL Zoo's ``--algo``.
 ALGO_NAME = "iq"
 
 #: The hyperparameters ``--algo iq`` reads when no ``--conf-file`` is given.
-DEFAULT_CONFIG = REPO_ROOT / "hyperparams" / f"{ALGO_NAME}.yml"
+DEFAULT_CONFIG = hyperparams_path(ALGO_NAME)
 
 
 def register() -> None:

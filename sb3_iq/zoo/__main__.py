@@ -74,7 +74,7 @@ def train_args(args: list[str]) -> list[str]:
     if not DEFAULT_CONFIG.is_file():
         raise FileNotFoundError(
             f"--algo {ALGO_NAME} reads {DEFAULT_CONFIG} when no --conf-file is given, and that file does not exist "
-            "(is sb3_iq installed from a checkout of the repository?): pass --conf-file"
+            "(a broken install of sb3-iq?): pass --conf-file"
         )
     return [*args, "--conf-file", str(DEFAULT_CONFIG)]
 

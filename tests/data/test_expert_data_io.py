@@ -250,7 +250,7 @@ def test_from_trajectories() -> None:
         Trajectory(rng.standard_normal((n + 1, 3)), rng.integers(0, 2, n), None, end, rng.standard_normal(n))
         for n, end in zip(lengths, terminal, strict=True)
     ]
-    data = ExpertData.from_trajectories(trajs, metadata={"env_id": "X-v0"})
+    data = ExpertData.from_trajectories(trajs, metadata={"env_id": "X-v0"}, unknown_ends="terminated")
     assert len(data) == 11 and data.n_trajectories == 3 and data.metadata == {"env_id": "X-v0"}
     np.testing.assert_array_equal(data.episode_lengths, lengths)
     np.testing.assert_array_equal(data.obs, np.concatenate([t.obs[:-1] for t in trajs]))
@@ -297,11 +297,70 @@ def test_from_authors_dict() -> None:
     np.testing.assert_array_equal(data.acts, np.concatenate(d["actions"]))
     assert data.episode_returns is not None
     np.testing.assert_allclose(data.episode_returns, [np.sum(r) for r in d["rewards"]])
-    # Without the time limit, every done is a termination.
-    np.testing.assert_array_equal(np.flatnonzero(ExpertData.from_authors_dict(d).terminated), [2, 7, 12])
+    # Without the time limit a done end cannot be told from a time-limit cut: say so, or be told what they are.
+    with pytest.raises(ValueError, match=r"3 trajectories \(0, 1, 2\) end with a done flag and no time limit"):
+        ExpertData.from_authors_dict(d)
+    np.testing.assert_array_equal(
+        np.flatnonzero(ExpertData.from_authors_dict(d, unknown_ends="terminated").terminated), [2, 7, 12]
+    )
+    np.testing.assert_array_equal(
+        np.flatnonzero(ExpertData.from_authors_dict(d, unknown_ends="truncated").truncated), [2, 7, 12]
+    )
     # A last row without done is a truncation.
     d["dones"][0][-1] = False
-    assert ExpertData.from_authors_dict(d).truncated[2]
+    assert ExpertData.from_authors_dict(d, max_episode_steps=5).truncated[2]
+
+
+def test_authors_file_takes_the_time_limit_from_the_env(tmp_path: Path) -> None:
+    d = authors_dict()
+    path = tmp_path / "a.pkl"
+    with open(path, "wb") as file:
+        pickle.dump(d, file)
+    # Lengths 3, 5, 5 with a time limit of 5: the first ends by termination, the other two by the time limit.
+    data = ExpertData.load(path, allow_pickle=True, env=_SpecOnly(max_episode_steps=5))
+    np.testing.assert_array_equal(np.flatnonzero(data.terminated), [2])
+    np.testing.assert_array_equal(np.flatnonzero(data.truncated), [7, 12])
+    with pytest.raises(ValueError, match=r"a\.pkl: 3 trajectories .* end with a done flag"):
+        ExpertData.load(path, allow_pickle=True)
+
+
+@dataclasses.dataclass
+class _SpecOnly:
+    """An env as ``load`` sees it: spaces to check against and a spec with the time limit."""
+
+    max_episode_steps: int
+
+    @property
+    def spec(self) -> Any:
+        return dataclasses.make_dataclass("Spec", ["max_episode_steps"])(self.max_episode_steps)
+
+    @property
+    def observation_space(self) -> spaces.Space:
+        return spaces.Box(-np.inf, np.inf, (2,))
+
+    @property
+    def action_space(self) -> spaces.Space:
+        return spaces.Discrete(3)
+
+
+def test_from_trajectories_reads_time_limit_cuts_from_the_infos() -> None:
+    # imitation marks every complete episode terminal; SB3's last info says whether the time limit cut it.
+    rng = np.random.default_rng(0)
+    infos = [[{}] * 3 + [{"TimeLimit.truncated": cut}] for cut in (True, False)]
+    trajs = [Trajectory(rng.standard_normal((5, 3)), rng.integers(0, 2, 4), info, True) for info in infos]
+    data = ExpertData.from_trajectories(trajs)
+    np.testing.assert_array_equal(np.flatnonzero(data.truncated), [3])
+    np.testing.assert_array_equal(np.flatnonzero(data.terminated), [7])
+    # Without infos: the time limit decides (4 steps = the limit: a cut); without either, an error.
+    bare = [dataclasses.replace(traj, infos=None) for traj in trajs]
+    bare[1] = Trajectory(rng.standard_normal((3, 3)), rng.integers(0, 2, 2), None, True)
+    data = ExpertData.from_trajectories(bare, max_episode_steps=4)
+    np.testing.assert_array_equal(np.flatnonzero(data.truncated), [3])
+    np.testing.assert_array_equal(np.flatnonzero(data.terminated), [5])
+    with pytest.raises(ValueError, match=r"2 trajectories \(0, 1\) end with terminal=True and no 'TimeLimit.truncated'"):
+        ExpertData.from_trajectories(bare)
+    with pytest.raises(ValueError, match="unknown_ends"):
+        ExpertData.from_trajectories(bare, unknown_ends="maybe")
 
 
 @pytest.mark.parametrize("suffix", [".pkl", ".npy"])
@@ -480,7 +539,7 @@ def test_authors_errors(tmp_path: Path) -> None:
         path = tmp_path / "a.pkl"
         with open(path, "wb") as file:
             pickle.dump(d, file)
-        return ExpertData.load(path, allow_pickle=True)
+        return ExpertData.load(path, allow_pickle=True, max_episode_steps=5)
 
     d = authors_dict()
     del d["next_states"]
@@ -508,7 +567,7 @@ def test_authors_errors(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"cut\.pkl: cannot unpickle"):
         ExpertData.load(tmp_path / "cut.pkl", allow_pickle=True)
     with pytest.raises(ValueError, match="subsampled"):
-        ExpertData.from_authors_dict(authors_dict()).subsample(2).to_authors_dict()
+        ExpertData.from_authors_dict(authors_dict(), max_episode_steps=5).subsample(2).to_authors_dict()
 
 
 def test_trajectory_errors() -> None:
@@ -522,7 +581,9 @@ def test_trajectory_errors() -> None:
     with pytest.raises(ValueError, match="empty"):
         ExpertData.from_trajectories([])
     with pytest.raises(ValueError, match="field 'obs': trajectories with different shapes"):
-        ExpertData.from_trajectories([good, Trajectory(np.zeros((3, 5)), np.zeros(2), None, True, np.zeros(2))])
+        ExpertData.from_trajectories(
+            [good, Trajectory(np.zeros((3, 5)), np.zeros(2), None, True, np.zeros(2))], unknown_ends="terminated"
+        )
 
 
 # ------------------------------------------------------------------------ env spaces

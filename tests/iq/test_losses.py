@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 import torch as th
 
@@ -51,7 +52,7 @@ def test_phi_on_its_domain(divergence, x, expected):
     assert losses.phi(t(x), divergence, alpha_chi=0.5).item() == pytest.approx(expected)
 
 
-@pytest.mark.parametrize("divergence", ["hellinger", "js", "kl"])
+@pytest.mark.parametrize("divergence", ["hellinger", "js", "kl", "reverse_kl"])
 def test_phi_is_continued_by_its_tangent_outside_the_domain(divergence):
     x = th.linspace(-5.0, 3.0, 801, dtype=th.float64, requires_grad=True)
     values = losses.phi(x, divergence)
@@ -64,6 +65,16 @@ def test_phi_is_continued_by_its_tangent_outside_the_domain(divergence):
     assert (grad[1:] <= grad[:-1] + 1e-9).all()
     # Continuous at the junction: no jump between neighbouring grid points.
     assert (values[1:] - values[:-1]).abs().max().item() < losses.MAX_PHI_SLOPE * 0.01 + 1e-9
+
+
+def test_reverse_kl_slope_is_bounded_far_below_zero():
+    # 1 - e^{-x} has slope e^{20} ~ 4.9e8 at x = -20 and overflows at x = -100; the tangent continuation has slope 10.
+    x = th.tensor([-100.0, -20.0, -math.log(10.0)], requires_grad=True)
+    values = losses.phi(x, "reverse_kl")
+    (grad,) = th.autograd.grad(values.sum(), x)
+    np.testing.assert_allclose(grad.numpy(), [10.0, 10.0, 10.0], rtol=1e-5)
+    # by hand: phi(t) + 10 (x - t) with t = -log 10 and phi(t) = 1 - 10
+    assert values[1].item() == pytest.approx(-9.0 + 10.0 * (-20.0 + math.log(10.0)), rel=1e-6)
 
 
 def test_phi_rejects_unknown_divergence():

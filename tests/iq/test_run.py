@@ -12,7 +12,7 @@ from stable_baselines3.common.envs import IdentityEnvMultiBinary
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_iq import IQLearn, IQLearnSAC, IQLearnSoftQ
-from sb3_iq.iq.iq_learn import NonFiniteLossError
+from sb3_iq.iq import NonFiniteLossError
 from tests.iq.demos import make_env, random_demos
 
 POLICIES = {"mlp": "MlpPolicy", "cnn": "CnnPolicy", "multi": "MultiInputPolicy"}

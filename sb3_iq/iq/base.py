@@ -1,45 +1,45 @@
-"""IQ-Learn: Inverse soft-Q Learning for Imitation, on Stable-Baselines3's off-policy machinery.
+"""IQ-Learn's shared machinery on Stable-Baselines3's off-policy algorithm: demos, batches, the objective, files.
 
-Implemented from the equations of Garg et al. (NeurIPS 2021, https://arxiv.org/abs/2106.12142); the
-objective's terms live in :mod:`sb3_iq.iq.losses` with their equation numbers.
+Implemented from the equations of Garg et al. (NeurIPS 2021, https://arxiv.org/abs/2106.12142); the objective's
+terms live in :mod:`sb3_iq.iq.losses` with their equation numbers. The two variants' update loops are in
+:mod:`sb3_iq.iq.soft_q` (discrete actions) and :mod:`sb3_iq.iq.sac` (continuous actions).
 """
 
 from __future__ import annotations
 
-import dataclasses
+import io
 import math
 import pathlib
 import sys
 import time
+import warnings
 from collections import deque
-from collections.abc import Sequence
 from typing import Any, ClassVar, NamedTuple, TypeVar
 
-import gymnasium as gym
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common import utils
-from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
-from stable_baselines3.common.policies import BasePolicy, ContinuousCritic
 from stable_baselines3.common.preprocessing import is_image_space
-from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, Schedule
-from stable_baselines3.common.utils import FloatSchedule, get_parameters_by_name, polyak_update, update_learning_rate
-from stable_baselines3.sac.policies import Actor, SACPolicy
+from stable_baselines3.common.utils import FloatSchedule
+from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 
-from sb3_iq.data import ExpertData
+from sb3_iq.common.files import atomic_write
+from sb3_iq.common.model_files import IQ_DATA_KEYS, describe_model, read_model_data
 from sb3_iq.iq import losses
 from sb3_iq.iq.buffers import ExpertDictReplayBuffer, ExpertReplayBuffer, make_expert_buffer
-from sb3_iq.iq.policies import SAC_POLICY_ALIASES, SOFT_Q_POLICY_ALIASES, SoftQPolicy
-from sb3_iq.paths import resolve_path
+from sb3_iq.iq.demos import ExpertDataLike, channel_first_like, select_expert_data, spaces_from, time_limit_of
 
 SelfIQLearn = TypeVar("SelfIQLearn", bound="IQLearn")
 
-#: What ``expert_data=`` accepts: a file path, an :class:`ExpertData`, or imitation-style trajectories.
-ExpertDataLike = str | pathlib.Path | ExpertData | Sequence[Any]
+#: Offline, ``log_interval`` counts gradient steps; this many when it is not given.
+OFFLINE_LOG_INTERVAL = 1000
+#: Online, ``log_interval`` counts episodes, as in SB3; this many when it is not given.
+ONLINE_LOG_INTERVAL = 4
 
 
 class _Batch(NamedTuple):
@@ -52,7 +52,8 @@ class _Batch(NamedTuple):
     n_expert: int
 
 
-def _cat_obs(first: PyTorchObs, second: PyTorchObs) -> PyTorchObs:
+def cat_obs(first: PyTorchObs, second: PyTorchObs) -> PyTorchObs:
+    """Concatenate two observation batches (tensors, or dicts of tensors) along the batch axis."""
     if isinstance(first, dict):
         assert isinstance(second, dict)
         return {key: th.cat([first[key], second[key]], dim=0) for key in first}
@@ -60,111 +61,9 @@ def _cat_obs(first: PyTorchObs, second: PyTorchObs) -> PyTorchObs:
     return th.cat([first, second], dim=0)
 
 
-def _split_obs(obs: PyTorchObs, size: int) -> tuple[PyTorchObs, PyTorchObs]:
-    if isinstance(obs, dict):
-        parts = {key: value.split(size, dim=0) for key, value in obs.items()}
-        return {key: value[0] for key, value in parts.items()}, {key: value[1] for key, value in parts.items()}
-    head, tail = obs.split(size, dim=0)
-    return head, tail
-
-
-def _batch_size_of(obs: PyTorchObs) -> int:
+def batch_size_of(obs: PyTorchObs) -> int:
+    """Rows of an observation batch."""
     return next(iter(obs.values())).shape[0] if isinstance(obs, dict) else obs.shape[0]
-
-
-def load_expert_data(
-    expert_data: ExpertDataLike, n_trajectories: int | None = None, subsample: int = 1, seed: int = 0, jitter: bool = False
-) -> ExpertData:
-    """Turn whatever ``expert_data=`` was given into an :class:`ExpertData`.
-
-    :param expert_data: a path to a demo file, an :class:`ExpertData`, or imitation-style trajectories
-    :param n_trajectories: keep this many whole trajectories, chosen at random by ``seed`` (None: all)
-    :param subsample: keep every ``subsample``-th transition of each trajectory
-    :param seed: seed of the trajectory choice (and of the jittered subsampling)
-    :param jitter: keep a random transition in each window of ``subsample`` instead of its first
-    :return: the selected demonstrations
-    """
-    data = _select_expert_data(expert_data, n_trajectories, seed)
-    if subsample != 1:
-        data = data.subsample(subsample, jitter=jitter, seed=seed)
-    return data
-
-
-def _select_expert_data(expert_data: ExpertDataLike, n_trajectories: int | None, seed: int) -> ExpertData:
-    """:func:`load_expert_data` without the subsampling: the chosen whole trajectories."""
-    if isinstance(expert_data, str | pathlib.Path):
-        return ExpertData.load(resolve_path(expert_data), n_trajectories=n_trajectories, seed=seed)
-    if isinstance(expert_data, ExpertData):
-        data = expert_data
-    elif isinstance(expert_data, Sequence) and len(expert_data) > 0 and hasattr(expert_data[0], "acts"):
-        data = ExpertData.from_trajectories(expert_data)
-    else:
-        raise ValueError(
-            f"expert_data must be a path, an ExpertData or a sequence of trajectories, got {type(expert_data).__name__}"
-        )
-    if n_trajectories is not None:
-        data = data.select_trajectories(n_trajectories, seed=seed)
-    return data
-
-
-def _spaces_from(
-    env: GymEnv | str | None,
-    expert_data: ExpertDataLike | None,
-    observation_space: spaces.Space | None,
-    action_space: spaces.Space | None,
-) -> tuple[spaces.Space, spaces.Space]:
-    """The observation and action spaces, from the env, the explicit spaces, or the demo's ``env_id``."""
-    if env is not None:
-        if isinstance(env, str):
-            probe = gym.make(env)
-            try:
-                return probe.observation_space, probe.action_space
-            finally:
-                probe.close()
-        return env.observation_space, env.action_space
-    if observation_space is not None and action_space is not None:
-        return observation_space, action_space
-    env_id = None
-    if expert_data is not None:
-        data = expert_data if isinstance(expert_data, ExpertData) else load_expert_data(expert_data)
-        env_id = data.metadata.get("env_id")
-    if env_id is None:
-        raise ValueError(
-            "IQLearn needs the observation and action spaces: pass an env, or observation_space= and action_space=, "
-            "or expert data whose metadata names its env_id"
-        )
-    probe = gym.make(env_id)
-    try:
-        return probe.observation_space, probe.action_space
-    finally:
-        probe.close()
-
-
-def _channel_first_like(data: ExpertData, observation_space: spaces.Space) -> ExpertData:
-    """Transpose channel-last image demos when SB3 has wrapped the env in ``VecTransposeImage``.
-
-    Demos are recorded from the env as it is (H, W, C); SB3 feeds CNN policies channel-first frames.
-    """
-
-    def transpose(obs: np.ndarray, space: spaces.Space) -> np.ndarray:
-        shape = space.shape or ()
-        channel_last = obs.ndim == 4 and len(shape) == 3 and obs.shape[1:] == (shape[1], shape[2], shape[0])
-        if is_image_space(space, check_channels=False) and obs.shape[1:] != shape and channel_last:
-            return np.transpose(obs, (0, 3, 1, 2))  # (N, H, W, C) -> (N, C, H, W)
-        return obs
-
-    obs: np.ndarray | dict[str, np.ndarray]
-    next_obs: np.ndarray | dict[str, np.ndarray]
-    if isinstance(observation_space, spaces.Dict):
-        assert isinstance(data.obs, dict) and isinstance(data.next_obs, dict)
-        obs = {key: transpose(value, observation_space[key]) for key, value in data.obs.items()}
-        next_obs = {key: transpose(value, observation_space[key]) for key, value in data.next_obs.items()}
-        changed = any(obs[key] is not data.obs[key] for key in obs)
-    else:
-        assert isinstance(data.obs, np.ndarray) and isinstance(data.next_obs, np.ndarray)
-        obs, next_obs = transpose(data.obs, observation_space), transpose(data.next_obs, observation_space)
-        changed = obs is not data.obs
-    return dataclasses.replace(data, obs=obs, next_obs=next_obs) if changed else data
 
 
 class NonFiniteLossError(ValueError):
@@ -179,6 +78,13 @@ class _OfflineProgressBar(ProgressBarCallback):
         return True
 
 
+class _NotAllocated:
+    """Placeholder that stops SB3's ``_setup_model`` from allocating the agent's replay buffer."""
+
+
+_NOT_ALLOCATED = _NotAllocated()
+
+
 class IQLearn(OffPolicyAlgorithm):
     """
     IQ-Learn: Inverse soft-Q Learning for Imitation (Garg et al., NeurIPS 2021).
@@ -188,9 +94,9 @@ class IQLearn(OffPolicyAlgorithm):
     and the implicit reward ``r = Q(s,a) - gamma V(s')`` (Eq. 11) is recovered with :meth:`recover_reward`.
     ``IQLearn(...)`` returns the variant that fits the action space:
 
-    - ``Discrete``: :class:`IQLearnSoftQ`, soft-Q learning on SB3's DQN Q-network,
+    - ``Discrete``: :class:`~sb3_iq.iq.soft_q.IQLearnSoftQ`, soft-Q learning on SB3's DQN Q-network,
       ``V(s) = alpha logsumexp(Q(s,.)/alpha)``, ``pi = softmax(Q/alpha)`` (no epsilon-greedy);
-    - ``Box``: :class:`IQLearnSAC`, SB3's SAC actor and critics, ``V(s) = Q(s,a) - alpha log pi(a|s)``,
+    - ``Box``: :class:`~sb3_iq.iq.sac.IQLearnSAC`, SB3's SAC actor and critics, ``V(s) = Q(s,a) - alpha log pi(a|s)``,
       the actor taking the SAC step towards ``exp(Q/alpha)`` (Lemma A.4).
 
     Defaults left as ``None`` are filled per variant from the authors' reported settings (Appendix D):
@@ -216,11 +122,12 @@ class IQLearn(OffPolicyAlgorithm):
     :param batch_size: minibatch size *per source*: each update samples this many expert and (online) this
         many agent transitions
     :param tau: the soft update coefficient of the target network (1 for a hard copy)
-    :param gamma: the discount factor
+    :param gamma: the discount factor, in (0, 1]
     :param train_freq: update the model every ``train_freq`` steps, or ``(n, "episode")`` (online)
     :param gradient_steps: gradient steps after each rollout (online; -1: as many as env steps collected)
     :param action_noise: action noise for exploration (SAC-style variant, online)
-    :param replay_buffer_class: replay buffer class of the agent's transitions (default: SB3's)
+    :param replay_buffer_class: replay buffer class of the agent's transitions (default: SB3's). One-step buffers
+        only: SB3's ``NStepReplayBuffer`` and ``HerReplayBuffer`` are refused
     :param replay_buffer_kwargs: keyword arguments of the replay buffer
     :param optimize_memory_usage: SB3's memory-efficient replay buffer
     :param n_expert_trajectories: when ``expert_data`` is a file or needs selecting: keep this many whole
@@ -257,23 +164,35 @@ class IQLearn(OffPolicyAlgorithm):
     :param _init_setup_model: whether or not to build the network at the creation of the instance
     """
 
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {}
-    #: Values used for the arguments left as ``None``, per variant.
+    policy_aliases: ClassVar[dict[str, type[Any]]] = {}
+    #: Values used for the arguments left as ``None``, per variant (empty on the classes that pick a variant).
     variant_defaults: ClassVar[dict[str, Any]] = {}
 
     expert_buffer: ExpertReplayBuffer | ExpertDictReplayBuffer | None
 
     def __new__(cls, policy: Any = None, env: GymEnv | str | None = None, *args: Any, **kwargs: Any) -> IQLearn:
-        if cls is IQLearn:
-            _, action_space = _spaces_from(
+        if not cls.variant_defaults:
+            _, action_space = spaces_from(
                 env, kwargs.get("expert_data"), kwargs.get("observation_space"), kwargs.get("action_space")
             )
-            cls = _variant_for(action_space)
+            cls = cls._variant_for(action_space)
         return super().__new__(cls)
+
+    @classmethod
+    def _variant_for(cls, action_space: spaces.Space) -> type[IQLearn]:
+        """The variant class of this algorithm for ``action_space``."""
+        from sb3_iq.iq.sac import IQLearnSAC
+        from sb3_iq.iq.soft_q import IQLearnSoftQ
+
+        if isinstance(action_space, spaces.Discrete):
+            return IQLearnSoftQ
+        if isinstance(action_space, spaces.Box):
+            return IQLearnSAC
+        raise ValueError(f"{cls.__name__} supports Discrete and Box action spaces, not {action_space}")
 
     def __init__(
         self,
-        policy: str | type[BasePolicy],
+        policy: str | type[Any],
         env: GymEnv | str | None,
         expert_data: ExpertDataLike | None = None,
         online: bool = True,
@@ -314,6 +233,9 @@ class IQLearn(OffPolicyAlgorithm):
     ) -> None:
         defaults = self.variant_defaults
         self.online = online
+        # Checked before SB3 builds anything: a bad batch size otherwise surfaces as a misleading loss error.
+        _check_batch_size(batch_size)
+        _check_gamma(gamma)
         super().__init__(
             policy,
             env,  # type: ignore[arg-type]
@@ -342,12 +264,15 @@ class IQLearn(OffPolicyAlgorithm):
         if env is None and not _init_setup_model and observation_space is None:
             pass  # loading: the spaces come from the saved model
         elif env is None:
-            self.observation_space, self.action_space = _spaces_from(None, expert_data, observation_space, action_space)
+            self.observation_space, self.action_space = spaces_from(None, expert_data, observation_space, action_space)
             self.n_envs = 1
+        #: The class that saved a model zip (checked by :meth:`load`).
+        self.sb3_iq_class = type(self).__name__
         self.actor_learning_rate = (
             actor_learning_rate if actor_learning_rate is not None else defaults.get("actor_learning_rate")
         )
         self.expert_data = expert_data
+        self.expert_time_limit = time_limit_of(env)
         self.n_expert_trajectories = n_expert_trajectories
         self.expert_subsample = expert_subsample
         self.expert_subsample_jitter = expert_subsample_jitter
@@ -365,7 +290,6 @@ class IQLearn(OffPolicyAlgorithm):
         )
         self.lambda_gp = lambda_gp
         self.expert_buffer = None
-        self._train_history: dict[str, list[float]] = {}
         self.log_ent_coef: th.Tensor | None = None
         self.ent_coef_optimizer: th.optim.Adam | None = None
         self._validate_options()
@@ -384,10 +308,13 @@ class IQLearn(OffPolicyAlgorithm):
             raise ValueError(f"alpha_chi must be > 0, got {self.alpha_chi}")
         if self.target_update_interval < 1:
             raise ValueError(f"target_update_interval must be >= 1, got {self.target_update_interval}")
+        if not 0 < self.tau <= 1:
+            raise ValueError(f"tau must be in (0, 1], got {self.tau}")
         if isinstance(self.ent_coef, str) and not self.ent_coef.startswith("auto"):
             raise ValueError(f"ent_coef must be a positive float, 'auto' or 'auto_<init>', got {self.ent_coef!r}")
         if not isinstance(self.ent_coef, str) and float(self.ent_coef) <= 0:
             raise ValueError(f"ent_coef must be > 0, got {self.ent_coef}")
+        _check_replay_buffer_class(self.replay_buffer_class)
 
     def _setup_model(self) -> None:
         if self.divergence == "w1" and (
@@ -450,6 +377,7 @@ class IQLearn(OffPolicyAlgorithm):
         if self.replay_buffer is not None:
             return
         assert self.replay_buffer_class is not None
+        _check_replay_buffer_class(self.replay_buffer_class)
         self.replay_buffer = self.replay_buffer_class(
             self.buffer_size,
             self.observation_space,
@@ -467,12 +395,19 @@ class IQLearn(OffPolicyAlgorithm):
             trajectories; ``n_expert_trajectories`` and ``expert_subsample`` apply
         """
         seed = self.seed if self.seed is not None else 0
-        selected = _select_expert_data(expert_data, self.n_expert_trajectories, seed)
-        selected = _channel_first_like(selected, self.observation_space)
+        time_limit = getattr(self, "expert_time_limit", None)  # absent from models saved by sb3-iq 0.1.0
+        selected = select_expert_data(expert_data, self.n_expert_trajectories, seed, time_limit)
+        selected = channel_first_like(selected, self.observation_space)
         data = selected
         if self.expert_subsample != 1:
             jitter = getattr(self, "expert_subsample_jitter", False)  # absent from models saved by sb3-iq 0.1.0
             data = selected.subsample(self.expert_subsample, jitter=jitter, seed=seed)
+        if self.batch_size > len(data):
+            warnings.warn(
+                f"batch_size={self.batch_size} is larger than the {len(data)} expert transitions: each batch repeats "
+                "demo transitions (they are drawn with replacement). That is fine, but a smaller batch costs less.",
+                stacklevel=2,
+            )
         self.expert_data = expert_data
         # "v0" needs the trajectories' true first states, which a jittered subsample need not keep.
         self.expert_buffer = make_expert_buffer(
@@ -481,24 +416,15 @@ class IQLearn(OffPolicyAlgorithm):
 
     def _excluded_save_params(self) -> list[str]:
         # The demonstrations are data, not model: they are not pickled into the zip.
-        excluded = [
-            "expert_data",
-            "expert_buffer",
-            "_train_history",
-            "actor",
-            "critic",
-            "critic_target",
-            "q_net",
-            "q_net_target",
-        ]
+        excluded = ["expert_data", "expert_buffer", "actor", "critic", "critic_target", "q_net", "q_net_target"]
         return [*super()._excluded_save_params(), *excluded]
 
     # ------------------------------------------------------------------ learning
-    def learn(
+    def learn(  # type: ignore[override]
         self: SelfIQLearn,
         total_timesteps: int,
         callback: MaybeCallback = None,
-        log_interval: int = 4,
+        log_interval: int | None = None,
         tb_log_name: str = "IQLearn",
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
@@ -506,8 +432,8 @@ class IQLearn(OffPolicyAlgorithm):
         """Train: online, ``total_timesteps`` env steps; offline, ``total_timesteps`` gradient steps.
 
         Offline, callbacks are called once per gradient step (``num_timesteps`` counts gradient steps), so
-        that ``EvalCallback`` and ``CheckpointCallback`` frequencies are in gradient steps; ``log_interval``
-        is then in gradient steps too (default 1000).
+        that ``EvalCallback`` and ``CheckpointCallback`` frequencies are in gradient steps, and ``log_interval``
+        counts gradient steps too (default 1000). Online it counts episodes, as in SB3 (default 4).
         """
         if self.expert_buffer is None:
             raise ValueError("IQLearn needs expert demonstrations to train: pass expert_data=... or call set_expert_data()")
@@ -515,8 +441,10 @@ class IQLearn(OffPolicyAlgorithm):
             if self.env is None:
                 raise ValueError("Online IQLearn needs an env: pass one, or use online=False to learn from the demos alone")
             self._allocate_replay_buffer()
-            return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
-        return self._learn_offline(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
+            interval = ONLINE_LOG_INTERVAL if log_interval is None else log_interval
+            return super().learn(total_timesteps, callback, interval, tb_log_name, reset_num_timesteps, progress_bar)
+        interval = OFFLINE_LOG_INTERVAL if log_interval is None else log_interval
+        return self._learn_offline(total_timesteps, callback, interval, tb_log_name, reset_num_timesteps, progress_bar)
 
     def _learn_offline(
         self: SelfIQLearn,
@@ -543,8 +471,8 @@ class IQLearn(OffPolicyAlgorithm):
         if not self._custom_logger:
             self._logger = utils.configure_logger(self.verbose, self.tensorboard_log, tb_log_name, reset_num_timesteps)
         callback = self._init_callback(callback, progress_bar)
-        log_every = 1000 if log_interval == 4 else log_interval  # SB3's default counts episodes
         callback.on_training_start(locals(), globals())
+        last_dump = self.num_timesteps
         while self.num_timesteps < total_timesteps:
             self._update_current_progress_remaining(self.num_timesteps, total_timesteps)
             self.train(gradient_steps=1, batch_size=self.batch_size)
@@ -552,10 +480,11 @@ class IQLearn(OffPolicyAlgorithm):
             callback.update_locals(locals())
             if not callback.on_step():
                 break
-            if log_every > 0 and self.num_timesteps % log_every == 0:
+            if log_interval > 0 and self.num_timesteps % log_interval == 0:
                 self._dump_offline_logs()
-        if self._train_history:
-            self._flush_train_logs()
+                last_dump = self.num_timesteps
+        if log_interval > 0 and self.num_timesteps > last_dump:
+            self._dump_offline_logs()  # the values of the last, partial interval
         callback.on_training_end()
         return self
 
@@ -588,11 +517,16 @@ class IQLearn(OffPolicyAlgorithm):
             return _Batch(expert.observations, expert.actions, expert.next_observations, expert.dones.flatten(), batch_size)
         assert self.replay_buffer is not None
         agent = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
-        # (B, ...) + (B, ...) -> (2B, ...); `discounts` (n-step buffers) is not used by IQ-Learn.
+        if agent.discounts is not None:
+            raise ValueError(
+                f"{type(self.replay_buffer).__name__} returns n-step samples (discounts), which IQ-Learn's one-step "
+                "objective cannot use: use SB3's ReplayBuffer (or DictReplayBuffer)"
+            )
+        # (B, ...) + (B, ...) -> (2B, ...)
         return _Batch(
-            _cat_obs(expert.observations, agent.observations),
+            cat_obs(expert.observations, agent.observations),
             th.cat([expert.actions, agent.actions], dim=0),
-            _cat_obs(expert.next_observations, agent.next_observations),
+            cat_obs(expert.next_observations, agent.next_observations),
             th.cat([expert.dones, agent.dones], dim=0).flatten(),
             batch_size,
         )
@@ -613,6 +547,8 @@ class IQLearn(OffPolicyAlgorithm):
         # Eq. 9, first term: -E_{rho_E}[phi(r)]; the chi^2 regulariser is logged on its own (chi2_loss).
         terms["expert_loss"] = losses.expert_term(expert_reward, self.divergence, self.alpha_chi, chi2_on_expert=False)
         if self.divergence == "chi2":
+            # Online with chi2_on_agent the regulariser is the mean over all 2B rows, expert and agent alike, so each
+            # source weighs half as much as the expert rows alone do offline (docs/iq_learn.md).
             regularised = rewards if self.chi2_on_agent and self.online else expert_reward
             terms["chi2_loss"] = losses.chi2_regularizer(regularised, self.alpha_chi)
         # Eq. 9, second term, estimated as in Sec. 5.1 (Corollary A.2.1)
@@ -672,29 +608,28 @@ class IQLearn(OffPolicyAlgorithm):
             penalties.append(losses.gradient_penalty(flat, self.lambda_gp))
         return th.stack(penalties)
 
-    def _check_finite(self, names: list[str], values: list[float], gradient_step: int) -> None:
+    def _record_terms(self, terms: dict[str, th.Tensor], gradient_step: int) -> None:
+        """Check every loss term is finite (one device sync for all of them) and add it to the logger's means.
+
+        SB3's ``record_mean`` averages the values until the next dump (every ``log_interval`` episodes online, gradient
+        steps offline), which writes them to stdout, CSV and TensorBoard.
+        """
+        names = list(terms)
+        values = th.stack([terms[name].detach().reshape(()) for name in names]).tolist()
         bad = [name for name, value in zip(names, values, strict=True) if not math.isfinite(value)]
         if bad:
             raise NonFiniteLossError(
-                f"IQLearn: non-finite {', '.join(bad)} at gradient step {self._n_updates + gradient_step} "
+                f"{type(self).__name__}: non-finite {', '.join(bad)} at gradient step {self._n_updates + gradient_step} "
                 f"(timestep {self.num_timesteps}); values: "
                 + ", ".join(f"{name}={value}" for name, value in zip(names, values, strict=True))
                 + ". Lower the learning rate, raise alpha_chi or ent_coef, or use a target network."
             )
-
-    def _flush_train_logs(self) -> None:
-        """Record the means of the values logged since the last flush (online: every ``train()``; offline: every dump)."""
-        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        for name, values in self._train_history.items():
-            self.logger.record(f"train/{name}", float(np.mean(values)))
-        self._train_history = {}
+        for name, value in zip(names, values, strict=True):
+            self.logger.record_mean(f"train/{name}", value)
 
     def _end_train(self, gradient_steps: int) -> None:
         self._n_updates += gradient_steps
-        # Offline, train() runs one gradient step per callback step: recording every step would cost more than
-        # the step itself, so the values are averaged until the next dump.
-        if self.online:
-            self._flush_train_logs()
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
 
     # ------------------------------------------------------------------ reward recovery
     def recover_reward(
@@ -722,7 +657,7 @@ class IQLearn(OffPolicyAlgorithm):
         acts = np.array(acts)
         if isinstance(self.action_space, spaces.Box):
             acts = self.policy.scale_action(acts.reshape(-1, *self.action_space.shape))
-        acts_t = th.as_tensor(acts, device=self.device).reshape(_batch_size_of(obs_t), -1)
+        acts_t = th.as_tensor(acts, device=self.device).reshape(batch_size_of(obs_t), -1)
         n = acts_t.shape[0]
         done = np.zeros(n, dtype=np.float32) if terminated is None else np.asarray(terminated, dtype=np.float32).reshape(n)
         with th.no_grad():
@@ -733,10 +668,42 @@ class IQLearn(OffPolicyAlgorithm):
     def _q_and_next_value(self, obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
         raise NotImplementedError
 
+    # ------------------------------------------------------------------ files
+    def save(
+        self,
+        path: str | pathlib.Path | io.BufferedIOBase,
+        exclude: Any = None,
+        include: Any = None,
+    ) -> None:
+        """SB3's ``save``, written atomically: to a temporary file beside ``path``, then renamed over it.
+
+        A kill during the save leaves the previous file (or none), never a truncated one. As with SB3, ``.zip`` is
+        appended to a path without a suffix.
+        """
+        if not isinstance(path, str | pathlib.Path):
+            super().save(path, exclude=exclude, include=include)
+            return
+        path = pathlib.Path(path)
+        if path.suffix == "":
+            path = path.with_suffix(".zip")
+        with atomic_write(path) as file:
+            super().save(file, exclude=exclude, include=include)  # type: ignore[arg-type]
+
+    def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
+        """SB3's ``save_replay_buffer``, written atomically (``.pkl`` appended to a path without a suffix)."""
+        if not isinstance(path, str | pathlib.Path):
+            super().save_replay_buffer(path)
+            return
+        path = pathlib.Path(path)
+        if path.suffix == "":
+            path = path.with_suffix(".pkl")
+        with atomic_write(path) as file:
+            super().save_replay_buffer(file)  # type: ignore[arg-type]
+
     @classmethod
     def load(  # type: ignore[override]
         cls: type[SelfIQLearn],
-        path: str | pathlib.Path,
+        path: str | pathlib.Path | io.BufferedIOBase,
         env: GymEnv | None = None,
         device: th.device | str = "auto",
         custom_objects: dict[str, Any] | None = None,
@@ -744,322 +711,64 @@ class IQLearn(OffPolicyAlgorithm):
         force_reset: bool = True,
         **kwargs: Any,
     ) -> SelfIQLearn:
-        """Load a saved IQ-Learn model as the variant it was saved as (see SB3's ``BaseAlgorithm.load``).
+        """Load a saved model as the variant it was saved as (see SB3's ``BaseAlgorithm.load``).
 
-        Pass ``expert_data=`` to go on training; prediction needs no demonstrations.
+        Pass ``expert_data=`` to go on training; prediction needs no demonstrations. Like every SB3 model zip, the
+        file holds pickled Python objects that run code when loaded: load only files you trust.
+
+        :raises ValueError: when the file is not a complete model zip, or was saved by another algorithm or variant
         """
         options: dict[str, Any] = dict(
             env=env, device=device, custom_objects=custom_objects, print_system_info=print_system_info, force_reset=force_reset
         )
-        if cls is IQLearn:
-            data, _, _ = load_from_zip_file(path, device=device, custom_objects=custom_objects, load_data=True)
-            assert data is not None
-            return _variant_for(data["action_space"]).load(path, **options, **kwargs)  # type: ignore[return-value]
-        return super().load(path, **options, **kwargs)
+        data = read_model_data(path, device, custom_objects)
+        saved = data.get("sb3_iq_class")
+        # The class that picks the variant: IQLearn itself (or SQIL), the first one up the MRO without variant defaults
+        family: Any = cls
+        if cls.variant_defaults:
+            family = next(c for c in cls.__mro__[1:] if not getattr(c, "variant_defaults", True))
+        if saved is None and not all(key in data for key in IQ_DATA_KEYS):
+            raise ValueError(f"{path}: is {describe_model(data)}, which {cls.__name__}.load cannot load: use that class")
+        try:
+            variant = family._variant_for(data["action_space"])
+        except (KeyError, ValueError) as err:
+            raise ValueError(f"{path}: is not a model {family.__name__}.load can load ({err})") from err
+        if saved is not None and saved != variant.__name__:
+            raise ValueError(f"{path}: is {describe_model(data)}, which {cls.__name__}.load cannot load: use that class")
+        if cls.variant_defaults and variant is not cls:
+            raise ValueError(
+                f"{path}: is a {variant.__name__} model, not a {cls.__name__} one: load it with {variant.__name__}"
+            )
+        if isinstance(path, io.BufferedIOBase):
+            path.seek(0)
+        return super(IQLearn, variant).load(path, **options, **kwargs)  # type: ignore[return-value]
 
 
-class _NotAllocated:
-    """Placeholder that stops SB3's ``_setup_model`` from allocating the agent's replay buffer."""
+def _check_batch_size(batch_size: Any) -> None:
+    if batch_size is None:
+        return
+    if isinstance(batch_size, bool) or not isinstance(batch_size, int | np.integer) or batch_size <= 0:
+        raise ValueError(f"batch_size must be an int > 0 (per source), got {batch_size!r}")
 
 
-_NOT_ALLOCATED = _NotAllocated()
+def _check_gamma(gamma: Any) -> None:
+    if not isinstance(gamma, float | int | np.floating) or not 0 < float(gamma) <= 1:
+        raise ValueError(f"gamma must be in (0, 1], got {gamma!r}")
 
 
-class IQLearnSoftQ(IQLearn):
-    """IQ-Learn for discrete actions: soft-Q learning (Section 4.1). See :class:`IQLearn` for the parameters."""
-
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = SOFT_Q_POLICY_ALIASES  # type: ignore[assignment]
-    variant_defaults: ClassVar[dict[str, Any]] = dict(
-        action_space_class=spaces.Discrete,
-        learning_rate=1e-4,
-        batch_size=32,
-        # Hard copies every 4 updates online (Appendix D); none offline, as the authors: with one on, offline
-        # CartPole from one demo diverged on one seed in three (docs/benchmarks.md). None means "when online".
-        tau=1.0,
-        target_update_interval=4,
-        use_target_network=None,
-    )
-    policy: SoftQPolicy
-
-    def _variant_policy_kwargs(self) -> dict[str, Any]:
-        temperature = self._initial_temperature()
-        assert isinstance(self.action_space, spaces.Discrete)
-        q_bound = math.inf
-        if self.divergence == "tv":
-            q_bound = losses.tv_q_bound(self.gamma, math.log(int(self.action_space.n)), temperature)
-        return dict(temperature=temperature, q_bound=q_bound)
-
-    def _auto_target_entropy(self) -> float:
-        assert isinstance(self.action_space, spaces.Discrete)
-        return 0.5 * math.log(int(self.action_space.n))
-
-    def _create_aliases(self) -> None:
-        self.q_net = self.policy.q_net
-        self.q_net_target = self.policy.q_net_target
-        # Copy running stats of batch norm layers, if any (SB3 GH#996)
-        self.batch_norm_stats = get_parameters_by_name(self.q_net, ["running_"])
-        self.batch_norm_stats_target = get_parameters_by_name(self.q_net_target, ["running_"])
-
-    def train(self, gradient_steps: int, batch_size: int = 32) -> None:
-        self.policy.set_training_mode(True)
-        optimizers: list[th.optim.Optimizer] = [self.policy.optimizer]
-        if self.ent_coef_optimizer is not None:
-            optimizers.append(self.ent_coef_optimizer)
-        self._update_learning_rate(optimizers)
-        history = self._train_history
-        needs_initial = self.value_term == "v0"
-        for gradient_step in range(gradient_steps):
-            batch = self._sample_batch(batch_size)
-            temperature = self._current_temperature()
-            n_rows = _batch_size_of(batch.observations)
-            actions = batch.actions.long()  # (2B, 1)
-            # One Q-network forward over [s; s'] (4B rows), or over [s] with a target network for s'.
-            inputs = batch.observations if self.use_target_network else _cat_obs(batch.observations, batch.next_observations)
-            if needs_initial:
-                initial_obs = self._initial_observations()
-                inputs = _cat_obs(inputs, initial_obs)
-            q_all = self.policy.q_values(inputs)  # (rows, n_actions)
-            q_s = q_all[:n_rows]
-            values = losses.soft_value_discrete(q_s, temperature)  # (2B,)
-            if self.use_target_network:
-                with th.no_grad():
-                    next_values = losses.soft_value_discrete(
-                        self.policy.q_values(batch.next_observations, target=True), temperature
-                    )
-            else:
-                next_values = losses.soft_value_discrete(q_all[n_rows : 2 * n_rows], temperature)
-            initial_values = None
-            if needs_initial:
-                initial_values = losses.soft_value_discrete(q_all[-_batch_size_of(initial_obs) :], temperature)
-            q_sa = q_s.gather(1, actions).flatten()  # (2B,)
-            terms = self._critic_objective(q_sa, values, next_values, batch, initial_values)
-            loss = terms["loss"]
-            if self.divergence == "w1":
-                terms["gp_loss"] = self._gradient_penalty(
-                    batch, lambda obs, act: self.policy.q_values(obs).gather(1, act.long()).flatten()
-                ).sum()
-                loss = loss + terms["gp_loss"]
-                terms["loss"] = loss
-            if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
-                # Entropy of softmax(Q / alpha) at the batch states; SAC-discrete's temperature step.
-                log_pi = th.log_softmax(q_s.detach() / temperature, dim=1)
-                entropy = -(log_pi.exp() * log_pi).sum(dim=1)
-                terms["ent_coef_loss"] = losses.temperature_loss(self.log_ent_coef, -entropy, float(self.target_entropy))
-            terms["ent_coef"] = temperature
-            names = list(terms)
-            values_logged = th.stack([terms[name].detach().reshape(()) for name in names]).tolist()
-            self._check_finite(names, values_logged, gradient_step)
-            for name, value in zip(names, values_logged, strict=True):
-                history.setdefault(name, []).append(value)
-
-            self.policy.optimizer.zero_grad()
-            loss.backward()
-            self.policy.optimizer.step()
-            if "ent_coef_loss" in terms:
-                assert self.ent_coef_optimizer is not None and self.log_ent_coef is not None
-                self.ent_coef_optimizer.zero_grad()
-                terms["ent_coef_loss"].backward()
-                self.ent_coef_optimizer.step()
-                self.policy.temperature.copy_(th.exp(self.log_ent_coef.detach()).squeeze())
-
-            if self.use_target_network and (self._n_updates + gradient_step + 1) % self.target_update_interval == 0:
-                polyak_update(self.q_net.parameters(), self.q_net_target.parameters(), self.tau)
-                polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
-        self._end_train(gradient_steps)
-
-    def _q_and_next_value(self, obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
-        temperature = self._current_temperature()
-        q_sa = self.policy.q_values(obs).gather(1, actions.long()).flatten()
-        next_values = losses.soft_value_discrete(self.policy.q_values(next_obs), temperature)
-        return q_sa, next_values
-
-    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
-        state_dicts = ["policy", "policy.optimizer"]
-        if self.ent_coef_optimizer is not None:
-            state_dicts.append("ent_coef_optimizer")
-            return state_dicts, ["log_ent_coef"]
-        return state_dicts, ["ent_coef_tensor"]
+def _check_replay_buffer_class(replay_buffer_class: type | None) -> None:
+    if replay_buffer_class is None:
+        return
+    if issubclass(replay_buffer_class, NStepReplayBuffer):
+        raise ValueError(
+            f"replay_buffer_class={replay_buffer_class.__name__} gives n-step returns, which IQ-Learn's one-step objective "
+            "(r = Q(s,a) - gamma V(s')) cannot use: use SB3's ReplayBuffer (the default)"
+        )
+    if issubclass(replay_buffer_class, HerReplayBuffer):
+        raise ValueError(
+            "replay_buffer_class=HerReplayBuffer relabels goals and env rewards; IQ-Learn learns its reward from the "
+            "demonstrations and would imitate relabelled, never-demonstrated goals: use SB3's DictReplayBuffer"
+        )
 
 
-class IQLearnSAC(IQLearn):
-    """IQ-Learn for continuous actions: SAC-style actor-critic (Section 4.2). See :class:`IQLearn`."""
-
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = SAC_POLICY_ALIASES  # type: ignore[assignment]
-    policy: SACPolicy
-    actor: Actor
-    critic: ContinuousCritic
-    critic_target: ContinuousCritic
-    variant_defaults: ClassVar[dict[str, Any]] = dict(
-        action_space_class=spaces.Box,
-        learning_rate=3e-4,
-        # The authors' 3e-5 is for "complex environments" (Appendix D.1.2: 3e-4 can be better on simpler ones);
-        # with 3e-5 Pendulum was still at a random policy's return after 20k steps. hyperparams/iq.yml uses
-        # 3e-5 for MuJoCo.
-        actor_learning_rate=3e-4,
-        batch_size=256,
-        tau=0.005,
-        target_update_interval=1,
-        use_target_network=True,
-    )
-
-    def _variant_policy_kwargs(self) -> dict[str, Any]:
-        # The authors use a single critic (Appendix D); SB3's SAC default is two.
-        kwargs: dict[str, Any] = {}
-        if "n_critics" not in self.policy_kwargs:
-            kwargs["n_critics"] = 1
-        return kwargs
-
-    def _auto_target_entropy(self) -> float:
-        return float(-np.prod(self.action_space.shape))  # type: ignore[arg-type]
-
-    def _create_aliases(self) -> None:
-        self.actor = self.policy.actor
-        self.critic = self.policy.critic
-        self.critic_target = self.policy.critic_target
-        self.batch_norm_stats = get_parameters_by_name(self.critic, ["running_"])
-        self.batch_norm_stats_target = get_parameters_by_name(self.critic_target, ["running_"])
-        self.q_bound = math.inf
-        if self.divergence == "tv":
-            # Entropy of a policy squashed into [-1, 1]^d is at most d log 2.
-            max_entropy = float(np.prod(self.action_space.shape)) * math.log(2.0)  # type: ignore[arg-type]
-            self.q_bound = losses.tv_q_bound(self.gamma, max_entropy, float(self._current_temperature()))
-
-    def _critic_q(self, obs: PyTorchObs, actions: th.Tensor, target: bool = False) -> th.Tensor:
-        """All critics' Q(s, a), squashed when a TV bound is set: (n_critics, batch)."""
-        q = th.cat((self.critic_target if target else self.critic)(obs, actions), dim=1).T
-        return losses.bound_q(q, self.q_bound)
-
-    def train(self, gradient_steps: int, batch_size: int = 256) -> None:
-        self.policy.set_training_mode(True)
-        optimizers: list[th.optim.Optimizer] = [self.critic.optimizer]
-        if self.ent_coef_optimizer is not None:
-            optimizers.append(self.ent_coef_optimizer)
-        self._update_learning_rate(optimizers)
-        if self.actor_lr_schedule is not None:
-            lr = self.actor_lr_schedule(self._current_progress_remaining)
-            update_learning_rate(self.actor.optimizer, lr)
-            self.logger.record("train/actor_learning_rate", lr)
-        critic_params = [p for group in self.critic.optimizer.param_groups for p in group["params"]]
-        actor_params = [p for group in self.actor.optimizer.param_groups for p in group["params"]]
-        history = self._train_history
-        for gradient_step in range(gradient_steps):
-            batch = self._sample_batch(batch_size)
-            temperature = self._current_temperature()
-            n_rows = batch.actions.shape[0]
-            # The actor is sampled once per state and its actions reused: with gradient at s (V(s) and the actor
-            # loss), without at s' and s0, whose actions only enter the critic's loss as data.
-            pi_s, log_prob_s = self.actor.action_log_prob(batch.observations)  # (2B, act_dim), (2B,)
-            other_obs = batch.next_observations
-            if self.value_term == "v0":
-                initial_obs = self._initial_observations()
-                other_obs = _cat_obs(other_obs, initial_obs)
-            with th.no_grad():
-                other_actions, other_log_prob = self.actor.action_log_prob(other_obs)
-            pi_next, log_prob_next = other_actions[:n_rows], other_log_prob[:n_rows]
-            # Q(s, a~pi), shared by V(s) in the critic's loss and by the actor's loss: (n_critics, 2B)
-            q_pi = self._critic_q(batch.observations, pi_s)
-            # One critic forward over the rest: [(s, a); (s', a'~pi) without a target network; (s0, a0~pi) for "v0"]
-            data_obs, data_actions = batch.observations, [batch.actions]
-            if not self.use_target_network:
-                data_obs = _cat_obs(data_obs, batch.next_observations)
-                data_actions.append(pi_next)
-            if self.value_term == "v0":
-                data_obs = _cat_obs(data_obs, initial_obs)
-                data_actions.append(other_actions[n_rows:])
-            q_data = self._critic_q(data_obs, th.cat(data_actions, dim=0))  # (n_critics, rows)
-            q_sa = q_data[:, :n_rows]
-            # V(s) = Q(s, a~pi) - alpha log pi(a|s); the critic's loss sees the actor's output as data.
-            values = losses.soft_value_continuous(q_pi, log_prob_s.detach(), temperature)  # (n_critics, 2B)
-            if self.use_target_network:
-                with th.no_grad():
-                    q_next = self._critic_q(batch.next_observations, pi_next, target=True).min(dim=0).values
-                    next_values = losses.soft_value_continuous(q_next, log_prob_next, temperature).expand_as(values)
-            else:
-                q_next = q_data[:, n_rows : 2 * n_rows]
-                next_values = losses.soft_value_continuous(q_next, log_prob_next, temperature)
-            initial_values = None
-            if self.value_term == "v0":
-                n_init = _batch_size_of(initial_obs)
-                initial_values = losses.soft_value_continuous(
-                    q_data[:, -n_init:], other_log_prob[n_rows:], temperature
-                )  # (n_critics, n_init)
-            # One IQ objective per critic, summed (each critic is its own Q-function).
-            per_critic = [
-                self._critic_objective(
-                    q_sa[i], values[i], next_values[i], batch, None if initial_values is None else initial_values[i]
-                )
-                for i in range(q_data.shape[0])
-            ]
-            terms = {name: th.stack([t[name] for t in per_critic]).mean() for name in per_critic[0]}
-            critic_loss = th.stack([t["loss"] for t in per_critic]).sum()
-            assert isinstance(critic_loss, th.Tensor)
-            if self.divergence == "w1":
-                # Each critic is its own Q-function and must be 1-Lipschitz on its own: one penalty per critic,
-                # summed like their objectives (a penalty on Q1 + Q2 would constrain only the sum).
-                penalties = self._gradient_penalty(batch, self._critic_q)  # (n_critics,)
-                terms["gp_loss"] = penalties.mean()
-                critic_loss = critic_loss + penalties.sum()
-            terms["loss"] = critic_loss
-            # SAC actor step (Lemma A.4) on expert and agent states (Appendix D.1.2), min over critics.
-            actor_loss = (temperature * log_prob_s - q_pi.min(dim=0).values).mean()
-            terms["actor_loss"] = actor_loss
-            if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
-                terms["ent_coef_loss"] = losses.temperature_loss(self.log_ent_coef, log_prob_s, float(self.target_entropy))
-            terms["ent_coef"] = temperature
-            names = list(terms)
-            values_logged = th.stack([terms[name].detach().reshape(()) for name in names]).tolist()
-            self._check_finite(names, values_logged, gradient_step)
-            for name, value in zip(names, values_logged, strict=True):
-                history.setdefault(name, []).append(value)
-
-            # One forward, two backward passes restricted to each network's parameters: the critic's loss
-            # does not move the actor and the actor's loss does not move the critic.
-            critic_grads = th.autograd.grad(critic_loss, critic_params, retain_graph=True, allow_unused=True)
-            actor_grads = th.autograd.grad(actor_loss, actor_params, allow_unused=True)
-            for param, grad in zip(critic_params, critic_grads, strict=True):
-                param.grad = grad
-            for param, grad in zip(actor_params, actor_grads, strict=True):
-                param.grad = grad
-            self.critic.optimizer.step()
-            self.actor.optimizer.step()
-            if "ent_coef_loss" in terms:
-                assert self.ent_coef_optimizer is not None
-                self.ent_coef_optimizer.zero_grad()
-                terms["ent_coef_loss"].backward()
-                self.ent_coef_optimizer.step()
-
-            if self.use_target_network and (self._n_updates + gradient_step + 1) % self.target_update_interval == 0:
-                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
-                polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
-        self._end_train(gradient_steps)
-
-    def _q_and_next_value(
-        self, obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs, n_action_samples: int = 16
-    ) -> tuple[th.Tensor, th.Tensor]:
-        temperature = self._current_temperature()
-        q_sa = self._critic_q(obs, actions.float()).min(dim=0).values
-        # V(s') = E_{a'~pi}[Q(s', a') - alpha log pi(a'|s')], averaged over n_action_samples actions.
-        estimates = []
-        for _ in range(n_action_samples):
-            next_actions, next_log_prob = self.actor.action_log_prob(next_obs)
-            q_next = self._critic_q(next_obs, next_actions).min(dim=0).values
-            estimates.append(losses.soft_value_continuous(q_next, next_log_prob, temperature))
-        return q_sa, th.stack(estimates).mean(dim=0)
-
-    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
-        state_dicts = ["policy", "actor.optimizer", "critic.optimizer"]
-        if self.ent_coef_optimizer is not None:
-            state_dicts.append("ent_coef_optimizer")
-            return state_dicts, ["log_ent_coef"]
-        return state_dicts, ["ent_coef_tensor"]
-
-
-def _variant_for(action_space: spaces.Space) -> type[IQLearn]:
-    if isinstance(action_space, spaces.Discrete):
-        return IQLearnSoftQ
-    if isinstance(action_space, spaces.Box):
-        return IQLearnSAC
-    raise ValueError(f"IQLearn supports Discrete and Box action spaces, not {action_space}")
-
-
-__all__ = ["IQLearn", "IQLearnSAC", "IQLearnSoftQ", "NonFiniteLossError", "load_expert_data"]
+__all__ = ["IQLearn", "NonFiniteLossError", "batch_size_of", "cat_obs"]

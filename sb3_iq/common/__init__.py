@@ -1,0 +1,1 @@
+"""Shared machinery: atomic file writes, checkpoints, the demo-aware off-policy base."""

@@ -1,0 +1,134 @@
+"""IQ-Learn for discrete actions: soft-Q learning on SB3's DQN Q-network (Section 4.1 of the paper)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import PyTorchObs
+from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
+
+from sb3_iq.iq import losses
+from sb3_iq.iq.base import IQLearn, batch_size_of, cat_obs
+from sb3_iq.iq.policies import SOFT_Q_POLICY_ALIASES, SoftQPolicy
+
+
+class IQLearnSoftQ(IQLearn):
+    """IQ-Learn for discrete actions: ``V(s) = alpha logsumexp(Q(s,.)/alpha)``, ``pi = softmax(Q/alpha)``.
+
+    See :class:`~sb3_iq.iq.base.IQLearn` for the parameters; ``IQLearn(...)`` returns this class for ``Discrete``
+    action spaces.
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = SOFT_Q_POLICY_ALIASES  # type: ignore[assignment]
+    variant_defaults: ClassVar[dict[str, Any]] = dict(
+        action_space_class=spaces.Discrete,
+        learning_rate=1e-4,
+        batch_size=32,
+        # Hard copies every 4 updates online (Appendix D); none offline, as the authors: with one on, offline
+        # CartPole from one demo diverged on one seed in three (docs/benchmarks.md). None means "when online".
+        tau=1.0,
+        target_update_interval=4,
+        use_target_network=None,
+    )
+    policy: SoftQPolicy
+
+    def _variant_policy_kwargs(self) -> dict[str, Any]:
+        temperature = self._initial_temperature()
+        assert isinstance(self.action_space, spaces.Discrete)
+        q_bound = math.inf
+        if self.divergence == "tv":
+            q_bound = losses.tv_q_bound(self.gamma, math.log(int(self.action_space.n)), temperature)
+        return dict(temperature=temperature, q_bound=q_bound)
+
+    def _auto_target_entropy(self) -> float:
+        assert isinstance(self.action_space, spaces.Discrete)
+        return 0.5 * math.log(int(self.action_space.n))
+
+    def _create_aliases(self) -> None:
+        self.q_net = self.policy.q_net
+        self.q_net_target = self.policy.q_net_target
+        # Copy running stats of batch norm layers, if any (SB3 GH#996)
+        self.batch_norm_stats = get_parameters_by_name(self.q_net, ["running_"])
+        self.batch_norm_stats_target = get_parameters_by_name(self.q_net_target, ["running_"])
+
+    def train(self, gradient_steps: int, batch_size: int = 32) -> None:
+        self.policy.set_training_mode(True)
+        optimizers: list[th.optim.Optimizer] = [self.policy.optimizer]
+        if self.ent_coef_optimizer is not None:
+            optimizers.append(self.ent_coef_optimizer)
+        self._update_learning_rate(optimizers)
+        needs_initial = self.value_term == "v0"
+        for gradient_step in range(gradient_steps):
+            batch = self._sample_batch(batch_size)
+            temperature = self._current_temperature()
+            n_rows = batch_size_of(batch.observations)
+            actions = batch.actions.long()  # (2B, 1)
+            # One Q-network forward over [s; s'] (4B rows), or over [s] with a target network for s'.
+            inputs = batch.observations if self.use_target_network else cat_obs(batch.observations, batch.next_observations)
+            if needs_initial:
+                initial_obs = self._initial_observations()
+                inputs = cat_obs(inputs, initial_obs)
+            q_all = self.policy.q_values(inputs)  # (rows, n_actions)
+            q_s = q_all[:n_rows]
+            values = losses.soft_value_discrete(q_s, temperature)  # (2B,)
+            if self.use_target_network:
+                with th.no_grad():
+                    next_values = losses.soft_value_discrete(
+                        self.policy.q_values(batch.next_observations, target=True), temperature
+                    )
+            else:
+                next_values = losses.soft_value_discrete(q_all[n_rows : 2 * n_rows], temperature)
+            initial_values = None
+            if needs_initial:
+                initial_values = losses.soft_value_discrete(q_all[-batch_size_of(initial_obs) :], temperature)
+            q_sa = q_s.gather(1, actions).flatten()  # (2B,)
+            terms = self._critic_objective(q_sa, values, next_values, batch, initial_values)
+            loss = terms["loss"]
+            if self.divergence == "w1":
+                terms["gp_loss"] = self._gradient_penalty(
+                    batch, lambda obs, act: self.policy.q_values(obs).gather(1, act.long()).flatten()
+                ).sum()
+                loss = loss + terms["gp_loss"]
+                terms["loss"] = loss
+            if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
+                # Entropy of softmax(Q / alpha) at the batch states; SAC-discrete's temperature step.
+                log_pi = th.log_softmax(q_s.detach() / temperature, dim=1)
+                entropy = -(log_pi.exp() * log_pi).sum(dim=1)
+                terms["ent_coef_loss"] = losses.temperature_loss(self.log_ent_coef, -entropy, float(self.target_entropy))
+            terms["ent_coef"] = temperature
+            self._record_terms(terms, gradient_step)
+
+            self.policy.optimizer.zero_grad()
+            loss.backward()
+            self.policy.optimizer.step()
+            if "ent_coef_loss" in terms:
+                assert self.ent_coef_optimizer is not None and self.log_ent_coef is not None
+                self.ent_coef_optimizer.zero_grad()
+                terms["ent_coef_loss"].backward()
+                self.ent_coef_optimizer.step()
+                self.policy.temperature.copy_(th.exp(self.log_ent_coef.detach()).squeeze())
+
+            if self.use_target_network and (self._n_updates + gradient_step + 1) % self.target_update_interval == 0:
+                polyak_update(self.q_net.parameters(), self.q_net_target.parameters(), self.tau)
+                polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+        self._end_train(gradient_steps)
+
+    def _q_and_next_value(self, obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
+        temperature = self._current_temperature()
+        q_sa = self.policy.q_values(obs).gather(1, actions.long()).flatten()
+        next_values = losses.soft_value_discrete(self.policy.q_values(next_obs), temperature)
+        return q_sa, next_values
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        state_dicts = ["policy", "policy.optimizer"]
+        if self.ent_coef_optimizer is not None:
+            state_dicts.append("ent_coef_optimizer")
+            return state_dicts, ["log_ent_coef"]
+        return state_dicts, ["ent_coef_tensor"]
+
+
+__all__ = ["IQLearnSoftQ"]

@@ -1,0 +1,120 @@
+"""Arguments checked up front, buffers IQ-Learn cannot use refused, and demos whose episode ends need the env's help."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3.common.buffers import NStepReplayBuffer
+from stable_baselines3.common.envs import BitFlippingEnv
+from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
+
+from sb3_iq import ExpertData, IQLearn
+from tests.iq.demos import random_demos
+
+TINY = dict(net_arch=[16, 16])
+
+
+@pytest.mark.parametrize("batch_size", [0, -3, 2.5, True])
+def test_batch_size_must_be_a_positive_int(batch_size, cartpole_demos):
+    with pytest.raises(ValueError, match=rf"batch_size must be an int > 0 \(per source\), got {batch_size!r}"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, batch_size=batch_size)
+
+
+@pytest.mark.parametrize("gamma", [0.0, -0.5, 1.01, float("nan")])
+def test_gamma_must_be_in_zero_one(gamma, cartpole_demos):
+    with pytest.raises(ValueError, match=r"gamma must be in \(0, 1\]"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, gamma=gamma)
+
+
+def test_tau_must_be_in_zero_one(cartpole_demos):
+    with pytest.raises(ValueError, match=r"tau must be in \(0, 1\]"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, tau=0.0)
+
+
+def test_a_batch_larger_than_the_demos_is_allowed_with_a_warning(cartpole_demos):
+    n = len(cartpole_demos)
+    with pytest.warns(UserWarning, match=rf"batch_size={n + 1} is larger than the {n} expert transitions"):
+        model = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=False, batch_size=n + 1)
+    model.learn(2)
+
+
+def test_n_step_replay_buffers_are_refused(pendulum_demos):
+    with pytest.raises(ValueError, match="NStepReplayBuffer gives n-step returns"):
+        IQLearn("MlpPolicy", "Pendulum-v1", expert_data=pendulum_demos, replay_buffer_class=NStepReplayBuffer)
+
+
+def test_buffers_that_sample_discounts_are_refused(pendulum_demos):
+    class Discounting(NStepReplayBuffer):
+        pass
+
+    model = IQLearn(
+        "MlpPolicy", "Pendulum-v1", expert_data=pendulum_demos, learning_starts=5, batch_size=4, policy_kwargs=TINY
+    )
+    # Past the constructor's check (a subclass registered later, say): sampling still refuses n-step samples.
+    model.replay_buffer = Discounting(100, model.observation_space, model.action_space, n_steps=3, gamma=0.99)
+    with pytest.raises(ValueError, match="returns n-step samples"):
+        model.learn(20)
+
+
+def test_her_replay_buffers_are_refused():
+    env = BitFlippingEnv(n_bits=4, continuous=True, max_steps=4)
+    with pytest.raises(ValueError, match="HerReplayBuffer relabels goals"):
+        IQLearn(
+            "MultiInputPolicy",
+            env,
+            replay_buffer_class=HerReplayBuffer,
+            replay_buffer_kwargs=dict(n_sampled_goal=2, goal_selection_strategy="future"),
+        )
+
+
+@dataclasses.dataclass
+class Trajectory:
+    """imitation's Trajectory(WithRew), as its rollouts make them: every complete episode is terminal."""
+
+    obs: np.ndarray
+    acts: np.ndarray
+    infos: Any
+    terminal: bool
+
+
+def _imitation_style(demos: ExpertData, keep_infos: bool) -> list[Trajectory]:
+    trajectories = []
+    for i in range(demos.n_trajectories):
+        rows = demos.trajectory_ids == i
+        obs = np.concatenate([np.asarray(demos.obs)[rows], np.asarray(demos.next_obs)[rows][-1:]])
+        cut = bool(demos.truncated[rows][-1])
+        infos = [{}] * (int(rows.sum()) - 1) + [{"TimeLimit.truncated": cut}] if keep_infos else None
+        trajectories.append(Trajectory(obs, np.asarray(demos.acts)[rows], infos, True))
+    return trajectories
+
+
+@pytest.fixture(scope="module")
+def mixed_ends() -> ExpertData:
+    """Random CartPole episodes under a 12-step limit: some fall (terminated), some are cut by the limit."""
+    demos = random_demos(gym.make("CartPole-v1", max_episode_steps=12), n_episodes=8)
+    assert demos.truncated.any() and demos.terminated.any()
+    return demos
+
+
+@pytest.mark.parametrize("keep_infos", [True, False], ids=["infos", "time-limit"])
+def test_imitation_trajectories_keep_their_time_limit_cuts(keep_infos, mixed_ends):
+    env = gym.make("CartPole-v1", max_episode_steps=12)
+    model = IQLearn("MlpPolicy", env, expert_data=_imitation_style(mixed_ends, keep_infos), policy_kwargs=TINY)
+    assert model.expert_buffer is not None
+    # V(s') = 0 only after the falls, never after a cut. Without infos the length tells: an episode of exactly the
+    # limit's 12 steps counts as cut, even one that fell on its 12th step.
+    expected = mixed_ends.terminated.copy()
+    if not keep_infos:
+        expected[mixed_ends.episode_ends] &= mixed_ends.episode_lengths < 12
+    np.testing.assert_array_equal(model.expert_buffer.dones[:, 0], expected.astype(np.float32))
+
+
+def test_imitation_trajectories_without_infos_or_time_limit_are_refused(mixed_ends):
+    env = gym.make("CartPole-v1").unwrapped  # no TimeLimit, no spec limit
+    env.spec = None  # type: ignore[assignment]
+    with pytest.raises(ValueError, match=r"no 'TimeLimit\.truncated' in their last info"):
+        IQLearn("MlpPolicy", env, expert_data=_imitation_style(mixed_ends, keep_infos=False), policy_kwargs=TINY)
