@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import io
 import os
 import pickle
+import pickletools
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -512,6 +514,27 @@ def to_authors_dict(data: ExpertData) -> dict[str, Any]:
     }
 
 
+def _check_pickle_stream(content: bytes) -> None:
+    """Walk a pickle's opcodes without running them and refuse one no pickler writes.
+
+    Damaged or made-up bytes can ask the unpickler to index its memo at, say, 1.3e9, which it allocates first (about
+    10 GB, a minute or more); a pickler numbers its memo 0, 1, 2, ... ``pickletools.genops`` also stops at unknown
+    opcodes and at arguments cut short, so a damaged file fails here, fast, before any object is built.
+    """
+    memo = 0
+    for opcode, arg, position in pickletools.genops(content):
+        if opcode.name in ("PUT", "BINPUT", "LONG_BINPUT"):
+            if not isinstance(arg, int) or arg > memo:
+                raise ValueError(f"at byte {position}: memo index {arg} out of order (a pickler writes 0, 1, 2, ...)")
+            memo = max(memo, arg + 1)
+        elif opcode.name == "MEMOIZE":
+            memo += 1
+        elif opcode.name in ("GET", "BINGET", "LONG_BINGET") and (not isinstance(arg, int) or arg >= memo):
+            raise ValueError(f"at byte {position}: memo index {arg} read before it is written")
+        elif opcode.name == "STOP":
+            return
+
+
 def load_authors_file(
     path: str | os.PathLike[str], max_episode_steps: int | None = None, unknown_ends: str = "raise"
 ) -> ExpertData:
@@ -527,13 +550,20 @@ def load_authors_file(
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no such file: {path}")
+    content = path.read_bytes()
     try:
         if path.suffix == ".npy":
-            loaded = np.load(path, allow_pickle=True)
+            stream = io.BytesIO(content)
+            version = np.lib.format.read_magic(stream)
+            read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+            _, _, dtype = read_header(stream)
+            if dtype.hasobject:
+                _check_pickle_stream(content[stream.tell() :])
+            loaded = np.load(io.BytesIO(content), allow_pickle=True)
             d = loaded.item() if isinstance(loaded, np.ndarray) and loaded.dtype == object and loaded.ndim == 0 else loaded
         else:
-            with open(path, "rb") as file:
-                d = pickle.load(file)
+            _check_pickle_stream(content)
+            d = pickle.loads(content)
     except Exception as err:
         raise ValueError(f"{path}: cannot unpickle the file (truncated or corrupt?): {err!r}") from err
     return from_authors_dict(d, source=str(path), max_episode_steps=max_episode_steps, unknown_ends=unknown_ends)

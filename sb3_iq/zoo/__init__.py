@@ -22,17 +22,20 @@ def register() -> None:
     """Add IQ-Learn to RL Zoo's shared registries (idempotent).
 
     ``ALGOS["iq"]`` is :class:`sb3_iq.IQLearn`; ``HYPERPARAMS_SAMPLER["iq"]`` and ``HYPERPARAMS_CONVERTER["iq"]``
-    are :func:`sb3_iq.zoo.hyperparams_opt.sample_iq_params` and :func:`~sb3_iq.zoo.hyperparams_opt.convert_iq_params`.
+    are :func:`sb3_iq.zoo.hyperparams_opt.sample_iq_params` and :func:`~sb3_iq.zoo.hyperparams_opt.convert_iq_params`;
+    ``--save-freq`` and ``-i`` of ``--algo iq`` save and resume whole checkpoints (:mod:`sb3_iq.zoo.resume`).
     """
     from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER, HYPERPARAMS_SAMPLER
     from rl_zoo3.utils import ALGOS
 
     from sb3_iq.iq import IQLearn
+    from sb3_iq.zoo import resume
     from sb3_iq.zoo.hyperparams_opt import convert_iq_params, sample_iq_params
 
     ALGOS[ALGO_NAME] = IQLearn
     HYPERPARAMS_SAMPLER[ALGO_NAME] = sample_iq_params
     HYPERPARAMS_CONVERTER[ALGO_NAME] = convert_iq_params
+    resume.install(ALGO_NAME)
 
 
 __all__ = ["ALGO_NAME", "DEFAULT_CONFIG", "REPO_ROOT", "register"]

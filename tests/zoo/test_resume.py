@@ -1,0 +1,63 @@
+"""``train --algo iq --save-freq N`` killed with SIGKILL, then ``-i CHECKPOINT``: the run ends where it would have."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch as th
+
+from sb3_iq import IQLearn
+from sb3_iq.common.checkpoint import complete_checkpoints
+from tests.zoo.helpers import iq_cartpole_params
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def train(folder: Path, demo: Path, *extra: str) -> subprocess.Popen:
+    args = ["--algo", "iq", "--env", "CartPole-v1", "-n", "3000", "--seed", "3", "--num-threads", "1", "-f", str(folder)]
+    args += ["--eval-freq", "-1", "--save-freq", "500", *extra, *iq_cartpole_params(demo)]
+    command = [sys.executable, "-m", "sb3_iq.zoo", "train", *args]
+    return subprocess.Popen(command, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def finish(process: subprocess.Popen) -> str:
+    out, err = process.communicate(timeout=600)
+    assert process.returncode == 0, err[-3000:]
+    return out
+
+
+def parameters(run: Path) -> dict[str, th.Tensor]:
+    return IQLearn.load(run / "CartPole-v1.zip").policy.state_dict()
+
+
+@pytest.mark.slow
+def test_zoo_run_killed_then_resumed_with_i_ends_with_the_same_parameters(cartpole_demo, tmp_path):
+    finish(train(tmp_path / "reference", cartpole_demo))
+    reference = tmp_path / "reference" / "iq" / "CartPole-v1_1"
+
+    killed = train(tmp_path / "killed", cartpole_demo)
+    run_folder = tmp_path / "killed" / "iq" / "CartPole-v1_1"
+    deadline = time.time() + 300
+    while not complete_checkpoints(run_folder):
+        assert killed.poll() is None, killed.communicate()[1][-3000:]
+        assert time.time() < deadline
+        time.sleep(0.02)
+    time.sleep(0.2)
+    killed.send_signal(signal.SIGKILL)
+    killed.wait()
+    assert not (run_folder / "CartPole-v1.zip").exists(), "the run finished before the kill: nothing was tested"
+    steps, checkpoint = complete_checkpoints(run_folder)[-1]
+    assert 0 < steps < 3000
+
+    out = finish(train(tmp_path / "resumed", cartpole_demo, "-i", str(checkpoint)))
+    assert f"Resuming from the checkpoint {checkpoint}" in out
+    resumed = tmp_path / "resumed" / "iq" / "CartPole-v1_1"
+    assert IQLearn.load(resumed / "CartPole-v1.zip").num_timesteps == 3000
+    expected, actual = parameters(reference), parameters(resumed)
+    for name in expected:
+        assert th.equal(expected[name], actual[name]), name
