@@ -3,6 +3,7 @@
 from sb3_iq.data import ExpertData
 from sb3_iq.iq import IQLearn, IQLearnSAC, IQLearnSoftQ
 from sb3_iq.paths import expert_data_path
+from sb3_iq.sqil import SQIL
 from sb3_iq.version import __version__
 
-__all__ = ["ExpertData", "IQLearn", "IQLearnSAC", "IQLearnSoftQ", "__version__", "expert_data_path"]
+__all__ = ["SQIL", "ExpertData", "IQLearn", "IQLearnSAC", "IQLearnSoftQ", "__version__", "expert_data_path"]

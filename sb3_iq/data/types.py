@@ -582,6 +582,36 @@ class ExpertData:
         mask[kept] = True
         return self._take(mask, np.arange(self.n_trajectories))
 
+    def split(self, holdout_fraction: float, seed: int | None = 0) -> tuple[ExpertData, ExpertData]:
+        """Hold out a random part of the transitions, for instance to choose a checkpoint on them.
+
+        ``max(1, round(holdout_fraction * N))`` rows are drawn at random (``np.random.default_rng(seed)``), but never
+        the last row of a trajectory's own: every trajectory keeps at least one row for training. Both parts keep the
+        rows in order; ``episode_lengths`` and ``episode_returns`` keep describing the whole trajectories.
+
+        :param holdout_fraction: the share of the transitions to hold out, in (0, 1)
+        :param seed: seed of the draw
+        :return: ``(training part, held-out part)``
+        """
+        if not isinstance(holdout_fraction, (float, int)) or not 0 < holdout_fraction < 1:
+            raise ValueError(f"argument 'holdout_fraction' must be in (0, 1), got {holdout_fraction!r}")
+        n = len(self)
+        spare = n - self.n_trajectories  # rows that can go without emptying a trajectory
+        k = min(max(1, round(holdout_fraction * n)), spare)
+        if k < 1:
+            raise ValueError(f"cannot hold out a transition: the {self.n_trajectories} trajectories have one row each")
+        rng = np.random.default_rng(seed)
+        held = np.zeros(n, dtype=bool)
+        # keep one random row of each trajectory for training, then draw the held-out rows among the others
+        keep = np.array([rng.choice(np.flatnonzero(self.trajectory_ids == i)) for i in range(self.n_trajectories)])
+        candidates = np.setdiff1d(np.arange(n), keep)
+        held[rng.choice(candidates, size=k, replace=False)] = True
+
+        def part(mask: np.ndarray) -> ExpertData:
+            return self._take(mask, np.unique(self.trajectory_ids[mask]))
+
+        return part(~held), part(held)
+
     # ---------------------------------------------------------------- spaces
 
     def check_spaces(self, observation_space: spaces.Space, action_space: spaces.Space, source: str = "ExpertData") -> None:

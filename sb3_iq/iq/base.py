@@ -153,6 +153,16 @@ class IQLearn(OffPolicyAlgorithm):
         objective's gradient, as in Eq. 9)
     :param target_update_interval: update the target network every this many gradient steps
     :param lambda_gp: weight of the gradient penalty of the W1 distance
+    :param terminal_value: V(s') after a termination: ``"zero"`` (Eq. 11 as written) or ``"learned"``, the learned
+        value of an absorbing state that the episode moves into (one parameter per Q-network), with the absorbing
+        state's own transitions in the objective (LS-IQ, Al-Hafez et al. 2023; see
+        :func:`sb3_iq.iq.losses.with_absorbing_rows`)
+    :param target_clip: clip the bootstrapped V(s') to ``[-target_clip, target_clip]`` (LS-IQ), or ``"auto"``:
+        ``(r_max + alpha H_max) / (1 - gamma)`` with r_max the bound on the implicit reward that the divergence and
+        its regulariser imply (chi^2 and TV only, :func:`sb3_iq.iq.losses.reward_bound`); None: no clip
+    :param averaged_policy_tau: act (``predict``) with a Polyak average of the policy's weights (the Q-network for
+        discrete actions, the actor for continuous ones), updated with this coefficient after every gradient step;
+        None: act with the trained network itself
     :param observation_space: the observation space when no env is given (offline)
     :param action_space: the action space when no env is given (offline)
     :param stats_window_size: window size of the rollout logging
@@ -221,6 +231,9 @@ class IQLearn(OffPolicyAlgorithm):
         use_target_network: bool | None = None,
         target_update_interval: int | None = None,
         lambda_gp: float = 10.0,
+        terminal_value: str = "zero",
+        target_clip: float | str | None = None,
+        averaged_policy_tau: float | None = None,
         observation_space: spaces.Space | None = None,
         action_space: spaces.Space | None = None,
         stats_window_size: int = 100,
@@ -289,6 +302,9 @@ class IQLearn(OffPolicyAlgorithm):
             target_update_interval if target_update_interval is not None else defaults["target_update_interval"]
         )
         self.lambda_gp = lambda_gp
+        self.terminal_value = terminal_value
+        self.target_clip = target_clip
+        self.averaged_policy_tau = averaged_policy_tau
         self.expert_buffer = None
         self.log_ent_coef: th.Tensor | None = None
         self.ent_coef_optimizer: th.optim.Adam | None = None
@@ -315,6 +331,41 @@ class IQLearn(OffPolicyAlgorithm):
         if not isinstance(self.ent_coef, str) and float(self.ent_coef) <= 0:
             raise ValueError(f"ent_coef must be > 0, got {self.ent_coef}")
         _check_replay_buffer_class(self.replay_buffer_class)
+        if self.terminal_value not in ("zero", "learned"):
+            raise ValueError(f"terminal_value must be 'zero' or 'learned', got {self.terminal_value!r}")
+        clip = self.target_clip
+        if clip is not None and clip != "auto" and (isinstance(clip, str) or not float(clip) > 0):
+            raise ValueError(f"target_clip must be a number > 0, 'auto' or None, got {self.target_clip!r}")
+        if self.target_clip == "auto":
+            losses.reward_bound(self.divergence, self.alpha_chi, self._chi2_covers_agent())  # raises for other distances
+        if self.averaged_policy_tau is not None and not 0 < float(self.averaged_policy_tau) <= 1:
+            raise ValueError(f"averaged_policy_tau must be in (0, 1] or None, got {self.averaged_policy_tau!r}")
+
+    def _chi2_covers_agent(self) -> bool:
+        """Whether the chi^2 regulariser is applied to the agent's samples as well as the expert's."""
+        return bool(self.chi2_on_agent and self.online)
+
+    def _target_clip_bound(self) -> float | None:
+        """|V(s')| allowed in the bootstrapped targets, or None (no clip)."""
+        if self.target_clip is None:
+            return None
+        if self.target_clip != "auto":
+            return float(self.target_clip)
+        r_max = losses.reward_bound(self.divergence, self.alpha_chi, self._chi2_covers_agent())
+        return (r_max + float(self._current_temperature()) * self._max_entropy()) / (1.0 - self.gamma)
+
+    def _max_entropy(self) -> float:
+        """The largest entropy of the policy class (log |A|, or dim(A) log 2 for actions squashed into [-1, 1])."""
+        raise NotImplementedError
+
+    def _common_policy_kwargs(self) -> dict[str, Any]:
+        """Policy arguments of the options both variants share."""
+        kwargs: dict[str, Any] = {}
+        if getattr(self, "averaged_policy_tau", None) is not None:  # absent from models saved by sb3-iq 0.1.0
+            kwargs["averaged_acting"] = True
+        if getattr(self, "terminal_value", "zero") == "learned":
+            kwargs["learned_terminal_value"] = True
+        return kwargs
 
     def _setup_model(self) -> None:
         if self.divergence == "w1" and (
@@ -322,7 +373,7 @@ class IQLearn(OffPolicyAlgorithm):
         ):
             raise ValueError('divergence="w1" needs flat Box observations for its gradient penalty')
         # A copy: SB3 keeps the dict the user passed, which must not change under them.
-        self.policy_kwargs = {**self.policy_kwargs, **self._variant_policy_kwargs()}
+        self.policy_kwargs = {**self.policy_kwargs, **self._common_policy_kwargs(), **self._variant_policy_kwargs()}
         # The agent's replay buffer is allocated when online training starts, not here: a model loaded
         # for inference (RL Zoo's enjoy, record_video) must not allocate a million transitions.
         allocated = self.replay_buffer
@@ -536,20 +587,48 @@ class IQLearn(OffPolicyAlgorithm):
         return self.expert_buffer.sample_initial_observations(self._vec_normalize_env)
 
     def _critic_objective(
-        self, q_sa: th.Tensor, values: th.Tensor, next_values: th.Tensor, batch: _Batch, initial_values: th.Tensor | None
+        self,
+        q_sa: th.Tensor,
+        values: th.Tensor,
+        next_values: th.Tensor,
+        batch: _Batch,
+        initial_values: th.Tensor | None,
+        terminal_value: th.Tensor | None = None,
+        terminal_value_target: th.Tensor | None = None,
     ) -> dict[str, th.Tensor]:
-        """The critic's loss terms from Q(s,a), V(s), V(s') over the concatenated batch (expert rows first)."""
+        """The critic's loss terms from Q(s,a), V(s), V(s') over the concatenated batch (expert rows first).
+
+        ``terminal_value`` (with gradient) and ``terminal_value_target`` (bootstrapped, from the target network) are the
+        absorbing state's learned value when ``terminal_value="learned"``.
+        """
         n = batch.n_expert
-        # (2B,) implicit rewards r = Q(s,a) - gamma V(s') (Eq. 11)
-        rewards = losses.implicit_reward(q_sa, next_values, batch.terminated, self.gamma)
-        expert_reward = rewards[:n]
+        is_expert = th.arange(q_sa.shape[0], device=q_sa.device) < n  # (2B,)
+        terminated = batch.terminated
+        bound = self._target_clip_bound()
+        if bound is not None:
+            next_values = next_values.clamp(-bound, bound)
+        if terminal_value is not None:
+            bootstrap = terminal_value if terminal_value_target is None else terminal_value_target
+            if bound is not None:
+                bootstrap = bootstrap.clamp(-bound, bound)
+            # After a termination V(s') is the absorbing state's value, not 0
+            next_values = th.where(terminated.bool(), bootstrap.reshape(()).expand_as(next_values), next_values)
+            terminated = th.zeros_like(terminated)
+        # (2B,) implicit rewards r = Q(s,a) - gamma V(s') (Eq. 11) and value differences V(s) - gamma V(s')
+        rewards = losses.implicit_reward(q_sa, next_values, terminated, self.gamma)
+        value_differences = losses.implicit_reward(values, next_values, terminated, self.gamma)
+        if terminal_value is not None:
+            rewards, value_differences, is_expert = losses.with_absorbing_rows(
+                rewards, value_differences, is_expert, batch.terminated, terminal_value, self.gamma
+            )
+        expert_reward = rewards[is_expert]
         terms: dict[str, th.Tensor] = {}
         # Eq. 9, first term: -E_{rho_E}[phi(r)]; the chi^2 regulariser is logged on its own (chi2_loss).
         terms["expert_loss"] = losses.expert_term(expert_reward, self.divergence, self.alpha_chi, chi2_on_expert=False)
         if self.divergence == "chi2":
             # Online with chi2_on_agent the regulariser is the mean over all 2B rows, expert and agent alike, so each
             # source weighs half as much as the expert rows alone do offline (docs/iq_learn.md).
-            regularised = rewards if self.chi2_on_agent and self.online else expert_reward
+            regularised = rewards if self._chi2_covers_agent() else expert_reward
             terms["chi2_loss"] = losses.chi2_regularizer(regularised, self.alpha_chi)
         # Eq. 9, second term, estimated as in Sec. 5.1 (Corollary A.2.1)
         if self.value_term == "v0":
@@ -559,11 +638,10 @@ class IQLearn(OffPolicyAlgorithm):
             # The expert batch's states s stand in for s0 ~ p0 (what the authors' code calls "v0"): a biased
             # estimate of (1 - gamma) E_{p0}[V(s0)], but over B states instead of one per demo.
             terms["value_loss"] = losses.initial_value_term(values[:n], self.gamma)
+        elif self.value_term == "mixture":
+            terms["value_loss"] = value_differences.mean()
         else:
-            rows = slice(None) if self.value_term == "mixture" else slice(0, n)
-            terms["value_loss"] = losses.value_difference_term(
-                values[rows], next_values[rows], batch.terminated[rows], self.gamma
-            )
+            terms["value_loss"] = value_differences[is_expert].mean()
         terms["loss"] = th.stack(list(terms.values())).sum()
         # Diagnostics (detached): mean Q, implicit reward and V on each source
         terms["q_expert"] = q_sa[:n].detach().mean()
@@ -571,8 +649,10 @@ class IQLearn(OffPolicyAlgorithm):
         terms["value_expert"] = values[:n].detach().mean()
         if self.online:
             terms["q_agent"] = q_sa[n:].detach().mean()
-            terms["reward_agent"] = rewards[n:].detach().mean()
+            terms["reward_agent"] = rewards[~is_expert].detach().mean()
             terms["value_agent"] = values[n:].detach().mean()
+        if terminal_value is not None:
+            terms["terminal_value"] = terminal_value.detach().reshape(())
         return terms
 
     def _gradient_penalty(self, batch: _Batch, q_of_inputs: Any) -> th.Tensor:
@@ -647,7 +727,8 @@ class IQLearn(OffPolicyAlgorithm):
         :param obs: (N, *obs_shape) observations s
         :param acts: (N, *act_shape) actions a
         :param next_obs: (N, *obs_shape) next observations s'
-        :param terminated: (N,) true where s' is terminal (V(s') = 0 there); default: none terminal
+        :param terminated: (N,) true where s' is terminal (V(s') = 0 there, or the learned absorbing value with
+            ``terminal_value="learned"``); default: none terminal
         :return: (N,) implicit rewards
         """
         self.policy.set_training_mode(False)
@@ -662,8 +743,17 @@ class IQLearn(OffPolicyAlgorithm):
         done = np.zeros(n, dtype=np.float32) if terminated is None else np.asarray(terminated, dtype=np.float32).reshape(n)
         with th.no_grad():
             q_sa, next_values = self._q_and_next_value(obs_t, acts_t, next_t)
-            rewards = losses.implicit_reward(q_sa, next_values, th.as_tensor(done, device=self.device), self.gamma)
+            done_t = th.as_tensor(done, device=self.device)
+            terminal_value = self._terminal_value_for_rewards()
+            if terminal_value is not None:
+                next_values = th.where(done_t.bool(), terminal_value.reshape(()).expand_as(next_values), next_values)
+                done_t = th.zeros_like(done_t)
+            rewards = losses.implicit_reward(q_sa, next_values, done_t, self.gamma)
         return rewards.cpu().numpy()
+
+    def _terminal_value_for_rewards(self) -> th.Tensor | None:
+        """The absorbing state's learned value used by :meth:`recover_reward` (None: V = 0 after a termination)."""
+        return None
 
     def _q_and_next_value(self, obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
         raise NotImplementedError

@@ -175,6 +175,39 @@ def value_difference_term(values: th.Tensor, next_values: th.Tensor, terminated:
     return (values - gamma * (1.0 - terminated) * next_values).mean()
 
 
+def with_absorbing_rows(
+    rewards: th.Tensor,
+    value_differences: th.Tensor,
+    is_expert: th.Tensor,
+    terminated: th.Tensor,
+    absorbing_value: th.Tensor,
+    gamma: float,
+) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+    """Append the absorbing state's own transition after every termination (DAC's absorbing state; LS-IQ, Sec. 4).
+
+    A termination is a move into an absorbing state s_a that every action leaves unchanged. With a learned value V_a of
+    that state (the terminal transition's implicit reward is then ``Q(s, a) - gamma V_a``, not ``Q(s, a)``) and
+    ``Q(s_a, .) = V_a``, the transition ``(s_a, ., s_a)`` has implicit reward and value difference both equal to
+    ``(1 - gamma) V_a``. One such row is added per terminal row, in the terminal row's source, so that a source which
+    terminates more often (an agent that falls) weighs V_a more; Eq. 9 then raises V_a when the expert terminates more
+    often than the agent (a goal) and lowers it when the agent does (a fall).
+
+    :param rewards: (n,) implicit rewards of the batch's transitions
+    :param value_differences: (n,) ``V(s) - gamma V(s')`` of the same transitions
+    :param is_expert: (n,) bool, the rows of expert transitions
+    :param terminated: (n,) 1.0 where the transition ends in a termination
+    :param absorbing_value: scalar (or (1,)) V_a, with gradient
+    :param gamma: discount factor
+    :return: ``(rewards, value_differences, is_expert)`` with one row more per termination
+    """
+    ends = terminated.bool()
+    k = int(ends.sum())
+    if k == 0:
+        return rewards, value_differences, is_expert
+    own = ((1.0 - gamma) * absorbing_value.reshape(())).expand(k)
+    return th.cat([rewards, own]), th.cat([value_differences, own]), th.cat([is_expert, is_expert[ends]])
+
+
 def initial_value_term(initial_values: th.Tensor, gamma: float) -> th.Tensor:
     """Second term of Eq. 9 over sampled initial states: ``(1 - gamma) E_{p0}[V(s0)]``.
 
@@ -193,6 +226,26 @@ def gradient_penalty(gradients: th.Tensor, lambda_gp: float = 10.0) -> th.Tensor
     :return: scalar
     """
     return lambda_gp * ((gradients.norm(2, dim=1) - 1.0) ** 2).mean()
+
+
+def reward_bound(divergence: str, alpha_chi: float, regularised_on_agent: bool) -> float:
+    """The largest |implicit reward| the regularised objective leads to, for the bootstrap clip (LS-IQ, Sec. 4).
+
+    At the optimum of chi^2 with the regulariser on expert and agent samples (the mean over both) the implicit reward is
+    ``4 alpha_chi (rho_E - rho) / (rho_E + rho)``, within +-4 alpha_chi (LS-IQ's +-1/c with c = 1/(4 alpha_chi) for its
+    ``c r^2`` on the mixture); on expert samples only it is ``2 alpha_chi (1 - rho / rho_E)``, at most 2 alpha_chi;
+    TV bounds |r| by 1/2 (Appendix B.1).
+
+    :param divergence: ``chi2`` or ``tv`` (the other distances bound no reward)
+    :param alpha_chi: the chi^2 scale
+    :param regularised_on_agent: whether the chi^2 regulariser covers the agent's samples too
+    :return: the bound
+    """
+    if divergence == "chi2":
+        return 4.0 * alpha_chi if regularised_on_agent else 2.0 * alpha_chi
+    if divergence == "tv":
+        return 0.5
+    raise ValueError(f"no reward bound is known for divergence={divergence!r}: give target_clip as a number")
 
 
 def tv_q_bound(gamma: float, max_entropy: float, temperature: float) -> float:

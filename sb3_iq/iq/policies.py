@@ -5,7 +5,8 @@
   ``deterministic=False`` and greedy otherwise. There is no epsilon-greedy exploration: the entropy
   temperature alpha is the exploration.
 - Continuous actions: SB3's SAC policy (squashed Gaussian actor, ``n_critics`` Q-networks and their
-  targets), used unchanged.
+  targets), unchanged unless one of two options is asked for: acting with a Polyak-averaged actor, and a learned value
+  of absorbing states.
 """
 
 from __future__ import annotations
@@ -15,13 +16,22 @@ from typing import Any
 
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common.policies import ContinuousCritic
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor, FlattenExtractor, NatureCNN
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
-from stable_baselines3.dqn.policies import DQNPolicy
+from stable_baselines3.dqn.policies import DQNPolicy, QNetwork
+from stable_baselines3.sac.policies import Actor
 from stable_baselines3.sac.policies import CnnPolicy as SACCnnPolicy
 from stable_baselines3.sac.policies import MlpPolicy as SACMlpPolicy
 from stable_baselines3.sac.policies import MultiInputPolicy as SACMultiInputPolicy
 from torch import nn
+
+
+def terminal_value_of(network: nn.Module) -> th.Tensor:
+    """The learned ``terminal_value`` parameter of a Q-network or critic (``terminal_value="learned"``)."""
+    value = network.terminal_value
+    assert isinstance(value, th.Tensor), "the network has no learned terminal value"
+    return value
 
 
 class SoftQPolicy(DQNPolicy):
@@ -43,6 +53,10 @@ class SoftQPolicy(DQNPolicy):
     :param temperature: initial entropy temperature alpha
     :param q_bound: |Q| is squashed below this bound with tanh (total-variation distance, Appendix B.1);
         ``inf`` for none
+    :param averaged_acting: act with ``q_net_average``, a Polyak average of the Q-network that the algorithm keeps
+        (``averaged_policy_tau``), instead of the Q-network itself
+    :param learned_terminal_value: give each Q-network a learned ``terminal_value``, the value of the absorbing state
+        after a termination (``terminal_value="learned"``)
     """
 
     temperature: th.Tensor
@@ -61,7 +75,11 @@ class SoftQPolicy(DQNPolicy):
         optimizer_kwargs: dict[str, Any] | None = None,
         temperature: float = 0.01,
         q_bound: float = math.inf,
+        averaged_acting: bool = False,
+        learned_terminal_value: bool = False,
     ) -> None:
+        # Read by make_q_net, which the parent's constructor calls
+        self.learned_terminal_value = learned_terminal_value
         super().__init__(
             observation_space,
             action_space,
@@ -76,28 +94,52 @@ class SoftQPolicy(DQNPolicy):
         )
         self.q_bound = float(q_bound)
         self.register_buffer("temperature", th.tensor(float(temperature), device=self.device))
+        self.averaged_acting = averaged_acting
+        self.q_net_average: QNetwork | None = None
+        if averaged_acting:
+            # A Polyak average of the Q-network's weights, which the algorithm updates and predict() acts with
+            self.q_net_average = self.make_q_net()
+            self.q_net_average.load_state_dict(self.q_net.state_dict())
+            self.q_net_average.set_training_mode(False)
+            self.q_net_average.requires_grad_(False)
 
-    def q_values(self, obs: PyTorchObs, target: bool = False) -> th.Tensor:
-        """Q(s, .) of the online (or target) network, squashed when a TV bound is set.
+    def make_q_net(self) -> QNetwork:
+        q_net = super().make_q_net()
+        if self.learned_terminal_value:
+            # V of the absorbing state after a termination: learned with the network, copied with its target
+            q_net.register_parameter("terminal_value", nn.Parameter(th.zeros(1, device=self.device)))
+        return q_net
+
+    def q_values(self, obs: PyTorchObs, target: bool = False, average: bool = False) -> th.Tensor:
+        """Q(s, .) of the online (or target, or averaged) network, squashed when a TV bound is set.
 
         :param obs: preprocessed-ready observation tensor(s), (batch, *obs_shape)
         :param target: use the target network
+        :param average: use the averaged network (the online one when there is none)
         :return: (batch, n_actions)
         """
-        q = (self.q_net_target if target else self.q_net)(obs)
+        network = self.q_net_target if target else self.q_net
+        if average and self.q_net_average is not None:
+            network = self.q_net_average
+        q = network(obs)
         if math.isinf(self.q_bound):
             return q
         return self.q_bound * th.tanh(q / self.q_bound)
 
     def _predict(self, obs: PyTorchObs, deterministic: bool = True) -> th.Tensor:
-        q = self.q_values(obs)
+        q = self.q_values(obs, average=True)
         if deterministic:
             return q.argmax(dim=1)
         return th.distributions.Categorical(logits=q / self.temperature).sample()
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(temperature=float(self.temperature), q_bound=self.q_bound)
+        data.update(
+            temperature=float(self.temperature),
+            q_bound=self.q_bound,
+            averaged_acting=self.averaged_acting,
+            learned_terminal_value=self.learned_terminal_value,
+        )
         return data
 
 
@@ -143,9 +185,65 @@ SOFT_Q_POLICY_ALIASES: dict[str, type] = {
     "MultiInputPolicy": MultiInputSoftQPolicy,
 }
 
-# The continuous variant uses SAC's policies as they are.
+
+class _SACOptions:
+    """SAC's policy plus two options: acting with a Polyak-averaged actor, and a learned value of absorbing states.
+
+    Both are off by default, and the policy is then SAC's own.
+
+    :param averaged_acting: act with ``actor_average``, a Polyak average of the actor that the algorithm keeps
+        (``averaged_policy_tau``)
+    :param learned_terminal_value: give each critic (and its target) ``terminal_value``, ``(n_critics,)`` learned
+        values of the absorbing state after a termination (``terminal_value="learned"``)
+    """
+
+    actor: Actor
+    actor_average: Actor | None
+    critic_kwargs: dict[str, Any]
+
+    def __init__(self, *args: Any, averaged_acting: bool = False, learned_terminal_value: bool = False, **kwargs: Any):
+        # Read by make_critic, which the parent's constructor calls
+        self.learned_terminal_value = learned_terminal_value
+        super().__init__(*args, **kwargs)  # type: ignore[call-arg]
+        self.averaged_acting = averaged_acting
+        self.actor_average = None
+        if averaged_acting:
+            self.actor_average = self.make_actor()  # type: ignore[attr-defined]
+            self.actor_average.load_state_dict(self.actor.state_dict())
+            self.actor_average.set_training_mode(False)
+            self.actor_average.requires_grad_(False)
+
+    def make_critic(self, features_extractor: BaseFeaturesExtractor | None = None) -> ContinuousCritic:
+        critic = super().make_critic(features_extractor)  # type: ignore[misc]
+        if self.learned_terminal_value:
+            n_critics = int(self.critic_kwargs["n_critics"])
+            critic.register_parameter("terminal_value", nn.Parameter(th.zeros(n_critics, device=critic.device)))
+        return critic
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        actor = self.actor_average if self.actor_average is not None else self.actor
+        return actor(observation, deterministic)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()  # type: ignore[misc]
+        data.update(averaged_acting=self.averaged_acting, learned_terminal_value=self.learned_terminal_value)
+        return data
+
+
+class IQSACPolicy(_SACOptions, SACMlpPolicy):
+    """SB3's SAC ``MlpPolicy`` with IQ-Learn's two options (see :class:`_SACOptions`)."""
+
+
+class IQSACCnnPolicy(_SACOptions, SACCnnPolicy):
+    """SB3's SAC ``CnnPolicy`` with IQ-Learn's two options."""
+
+
+class IQSACMultiInputPolicy(_SACOptions, SACMultiInputPolicy):
+    """SB3's SAC ``MultiInputPolicy`` with IQ-Learn's two options."""
+
+
 SAC_POLICY_ALIASES: dict[str, type] = {
-    "MlpPolicy": SACMlpPolicy,
-    "CnnPolicy": SACCnnPolicy,
-    "MultiInputPolicy": SACMultiInputPolicy,
+    "MlpPolicy": IQSACPolicy,
+    "CnnPolicy": IQSACCnnPolicy,
+    "MultiInputPolicy": IQSACMultiInputPolicy,
 }

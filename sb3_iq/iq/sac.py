@@ -11,11 +11,11 @@ from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy, ContinuousCritic
 from stable_baselines3.common.type_aliases import PyTorchObs
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update, update_learning_rate
-from stable_baselines3.sac.policies import Actor, SACPolicy
+from stable_baselines3.sac.policies import Actor
 
 from sb3_iq.iq import losses
 from sb3_iq.iq.base import IQLearn, batch_size_of, cat_obs
-from sb3_iq.iq.policies import SAC_POLICY_ALIASES
+from sb3_iq.iq.policies import SAC_POLICY_ALIASES, IQSACPolicy, terminal_value_of
 
 
 class IQLearnSAC(IQLearn):
@@ -26,7 +26,7 @@ class IQLearnSAC(IQLearn):
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = SAC_POLICY_ALIASES  # type: ignore[assignment]
-    policy: SACPolicy
+    policy: IQSACPolicy
     actor: Actor
     critic: ContinuousCritic
     critic_target: ContinuousCritic
@@ -61,9 +61,7 @@ class IQLearnSAC(IQLearn):
         self.batch_norm_stats_target = get_parameters_by_name(self.critic_target, ["running_"])
         self.q_bound = math.inf
         if self.divergence == "tv":
-            # Entropy of a policy squashed into [-1, 1]^d is at most d log 2.
-            max_entropy = float(np.prod(self.action_space.shape)) * math.log(2.0)  # type: ignore[arg-type]
-            self.q_bound = losses.tv_q_bound(self.gamma, max_entropy, float(self._current_temperature()))
+            self.q_bound = losses.tv_q_bound(self.gamma, self._max_entropy(), float(self._current_temperature()))
 
     def _critic_q(self, obs: PyTorchObs, actions: th.Tensor, target: bool = False) -> th.Tensor:
         """All critics' Q(s, a), squashed when a TV bound is set: (n_critics, batch)."""
@@ -124,9 +122,19 @@ class IQLearnSAC(IQLearn):
                     q_data[:, -n_init:], other_log_prob[n_rows:], temperature
                 )  # (n_critics, n_init)
             # One IQ objective per critic, summed (each critic is its own Q-function).
+            learned_terminal = self.terminal_value == "learned"
+            terminal_target = None
+            if learned_terminal and self.use_target_network:
+                terminal_target = terminal_value_of(self.critic_target).detach().min()  # the min over targets, as V(s')
             per_critic = [
                 self._critic_objective(
-                    q_sa[i], values[i], next_values[i], batch, None if initial_values is None else initial_values[i]
+                    q_sa[i],
+                    values[i],
+                    next_values[i],
+                    batch,
+                    None if initial_values is None else initial_values[i],
+                    terminal_value_of(self.critic)[i] if learned_terminal else None,
+                    terminal_target,
                 )
                 for i in range(q_data.shape[0])
             ]
@@ -167,7 +175,22 @@ class IQLearnSAC(IQLearn):
             if self.use_target_network and (self._n_updates + gradient_step + 1) % self.target_update_interval == 0:
                 polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
                 polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+            if self.policy.actor_average is not None:
+                assert self.averaged_policy_tau is not None
+                polyak_update(self.actor.parameters(), self.policy.actor_average.parameters(), self.averaged_policy_tau)
+                polyak_update(
+                    get_parameters_by_name(self.actor, ["running_"]),
+                    get_parameters_by_name(self.policy.actor_average, ["running_"]),
+                    1.0,
+                )
         self._end_train(gradient_steps)
+
+    def _max_entropy(self) -> float:
+        # The entropy of a policy squashed into [-1, 1]^d is at most d log 2 (the uniform one's).
+        return float(np.prod(self.action_space.shape)) * math.log(2.0)  # type: ignore[arg-type]
+
+    def _terminal_value_for_rewards(self) -> th.Tensor | None:
+        return terminal_value_of(self.critic).min() if self.terminal_value == "learned" else None
 
     def _q_and_next_value(
         self, obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs, n_action_samples: int = 16

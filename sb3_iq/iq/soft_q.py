@@ -13,7 +13,7 @@ from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 
 from sb3_iq.iq import losses
 from sb3_iq.iq.base import IQLearn, batch_size_of, cat_obs
-from sb3_iq.iq.policies import SOFT_Q_POLICY_ALIASES, SoftQPolicy
+from sb3_iq.iq.policies import SOFT_Q_POLICY_ALIASES, SoftQPolicy, terminal_value_of
 
 
 class IQLearnSoftQ(IQLearn):
@@ -86,7 +86,14 @@ class IQLearnSoftQ(IQLearn):
             if needs_initial:
                 initial_values = losses.soft_value_discrete(q_all[-batch_size_of(initial_obs) :], temperature)
             q_sa = q_s.gather(1, actions).flatten()  # (2B,)
-            terms = self._critic_objective(q_sa, values, next_values, batch, initial_values)
+            terminal_value, terminal_value_target = None, None
+            if self.terminal_value == "learned":
+                terminal_value = terminal_value_of(self.q_net)
+                if self.use_target_network:
+                    terminal_value_target = terminal_value_of(self.q_net_target).detach()
+            terms = self._critic_objective(
+                q_sa, values, next_values, batch, initial_values, terminal_value, terminal_value_target
+            )
             loss = terms["loss"]
             if self.divergence == "w1":
                 terms["gp_loss"] = self._gradient_penalty(
@@ -115,7 +122,18 @@ class IQLearnSoftQ(IQLearn):
             if self.use_target_network and (self._n_updates + gradient_step + 1) % self.target_update_interval == 0:
                 polyak_update(self.q_net.parameters(), self.q_net_target.parameters(), self.tau)
                 polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+            if self.policy.q_net_average is not None:
+                assert self.averaged_policy_tau is not None
+                polyak_update(self.q_net.parameters(), self.policy.q_net_average.parameters(), self.averaged_policy_tau)
+                polyak_update(self.batch_norm_stats, get_parameters_by_name(self.policy.q_net_average, ["running_"]), 1.0)
         self._end_train(gradient_steps)
+
+    def _max_entropy(self) -> float:
+        assert isinstance(self.action_space, spaces.Discrete)
+        return math.log(int(self.action_space.n))
+
+    def _terminal_value_for_rewards(self) -> th.Tensor | None:
+        return terminal_value_of(self.q_net) if self.terminal_value == "learned" else None
 
     def _q_and_next_value(self, obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
         temperature = self._current_temperature()

@@ -163,3 +163,20 @@ def test_selection_arguments() -> None:
     for bad, message in [(0, ">= 1"), (2.0, "an int")]:
         with pytest.raises(ValueError, match=message):
             data.subsample(bad)  # type: ignore[arg-type]
+
+
+def test_split_holds_out_rows_and_keeps_every_trajectory() -> None:
+    data = ExpertData(**small())
+    train, held = data.split(0.4, seed=1)
+    assert len(train) + len(held) == 5 and len(held) == 2
+    assert train.n_trajectories == 2  # every trajectory keeps a row
+    np.testing.assert_array_equal(train.episode_lengths, [3, 2])
+    rows = sorted(flat(train.obs)[:, 0].tolist() + flat(held.obs)[:, 0].tolist())
+    assert rows == [0.0, 2.0, 4.0, 6.0, 8.0]
+    _, again_held = data.split(0.4, seed=1)
+    np.testing.assert_array_equal(held.obs, again_held.obs)
+    with pytest.raises(ValueError, match="holdout_fraction"):
+        data.split(1.0)
+    one_row_each = data.select_trajectories(2).subsample(3)
+    with pytest.raises(ValueError, match="cannot hold out a transition"):
+        one_row_each.split(0.5)

@@ -1,0 +1,173 @@
+"""The options that keep a final policy stable: a learned absorbing value, clipped targets, an averaged policy."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+
+from sb3_iq import IQLearn
+from sb3_iq.iq import losses
+from sb3_iq.iq.base import _Batch
+from sb3_iq.iq.policies import terminal_value_of
+from tests.iq.demos import random_demos
+
+TINY = dict(net_arch=[16, 16])
+
+
+def t(*values: float) -> th.Tensor:
+    return th.tensor(values, dtype=th.float32)
+
+
+# ------------------------------------------------------------------ the pure functions, by hand
+
+
+def test_with_absorbing_rows_adds_one_row_per_termination_in_its_source():
+    rewards, diffs = t(1.0, 2.0, 3.0, 4.0), t(0.1, 0.2, 0.3, 0.4)
+    is_expert = th.tensor([True, True, False, False])
+    terminated = t(0.0, 1.0, 1.0, 1.0)
+    v_a = th.tensor([2.0], requires_grad=True)
+    out_r, out_d, out_e = losses.with_absorbing_rows(rewards, diffs, is_expert, terminated, v_a, gamma=0.9)
+    # (1 - 0.9) * 2 = 0.2 for each absorbing row: one expert (after row 1), two agent (after rows 2, 3)
+    np.testing.assert_allclose(out_r.detach().numpy(), [1, 2, 3, 4, 0.2, 0.2, 0.2], rtol=1e-6)
+    np.testing.assert_allclose(out_d.detach().numpy(), [0.1, 0.2, 0.3, 0.4, 0.2, 0.2, 0.2], rtol=1e-6)
+    assert out_e.tolist() == [True, True, False, False, True, False, False]
+    (grad,) = th.autograd.grad(out_r.sum(), v_a)
+    assert grad.item() == pytest.approx(3 * 0.1)
+    same = losses.with_absorbing_rows(rewards, diffs, is_expert, th.zeros(4), v_a, gamma=0.9)
+    assert same[0] is rewards and same[2] is is_expert
+
+
+def test_reward_bounds():
+    assert losses.reward_bound("chi2", 0.5, regularised_on_agent=True) == 2.0  # LS-IQ's 1/c with c = 0.5
+    assert losses.reward_bound("chi2", 0.5, regularised_on_agent=False) == 1.0
+    assert losses.reward_bound("tv", 0.5, regularised_on_agent=True) == 0.5
+    with pytest.raises(ValueError, match="no reward bound is known for divergence='js'"):
+        losses.reward_bound("js", 0.5, True)
+
+
+# ------------------------------------------------------------------ the objective with the options
+
+
+def objective_of(model: IQLearn, **kwargs):
+    q_sa, values, next_values = t(1.0, 0.5, 0.0, -1.0), t(2.0, 1.0, 0.5, 0.0), t(100.0, -50.0, 3.0, 1.0)
+    terminated = t(0.0, 1.0, 0.0, 1.0)
+    batch = _Batch(th.zeros(4, 4), th.zeros(4, 1), th.zeros(4, 4), terminated, n_expert=2)
+    return model._critic_objective(q_sa, values, next_values, batch, None, **kwargs)
+
+
+def test_target_clip_clips_the_bootstrapped_values(cartpole_demos):
+    model = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, target_clip=10.0, gamma=0.5, policy_kwargs=TINY)
+    terms = objective_of(model)
+    # expert rows: r = 1 - 0.5 * clip(100) = 1 - 5 = -4 and 0.5 (terminal: V(s') = 0); agent rows: 0 - 1.5, -1 (terminal)
+    assert terms["reward_expert"].item() == pytest.approx((-4.0 + 0.5) / 2)
+    assert terms["reward_agent"].item() == pytest.approx((-1.5 - 1.0) / 2)
+    auto = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, target_clip="auto", policy_kwargs=TINY)
+    # chi^2 on both sources online: (4 * 0.5 + 0.01 log 2) / (1 - 0.99)
+    assert auto._target_clip_bound() == pytest.approx((2.0 + 0.01 * np.log(2)) / 0.01)
+
+
+def test_learned_terminal_value_replaces_zero_after_a_termination(cartpole_demos):
+    model = IQLearn(
+        "MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, terminal_value="learned", gamma=0.5, policy_kwargs=TINY
+    )
+    v_a = th.tensor([4.0], requires_grad=True)
+    terms = objective_of(model, terminal_value=v_a)
+    # expert rows: 1 - 0.5 * 100 = -49, 0.5 - 0.5 * 4 = -1.5, and one absorbing row (1 - 0.5) * 4 = 2
+    assert terms["reward_expert"].item() == pytest.approx((-49.0 - 1.5 + 2.0) / 3)
+    assert terms["terminal_value"].item() == 4.0
+    (grad,) = th.autograd.grad(terms["loss"], v_a)
+    assert grad.item() != 0.0
+
+
+@pytest.mark.parametrize("online", [True, False], ids=["online", "offline"])
+@pytest.mark.parametrize("discrete", [True, False], ids=["soft_q", "sac"])
+def test_all_options_train_save_and_load(online, discrete, cartpole_demos, pendulum_demos, tmp_path):
+    env_id = "CartPole-v1" if discrete else "Pendulum-v1"
+    model = IQLearn(
+        "MlpPolicy",
+        env_id,
+        expert_data=cartpole_demos if discrete else pendulum_demos,
+        online=online,
+        terminal_value="learned",
+        target_clip="auto",
+        averaged_policy_tau=0.05,
+        batch_size=8,
+        learning_starts=20,
+        buffer_size=500,
+        policy_kwargs=dict(TINY),
+        seed=0,
+    )
+    model.learn(60)
+    assert np.isfinite(model.logger.name_to_value["train/loss"])
+    model.save(tmp_path / "m")
+    loaded = IQLearn.load(tmp_path / "m.zip")
+    obs = np.asarray((cartpole_demos if discrete else pendulum_demos).obs[:16])
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
+    for key, value in model.policy.state_dict().items():
+        assert th.equal(value, loaded.policy.state_dict()[key]), key
+
+
+def test_the_terminal_value_is_learned_from_terminations():
+    # Random CartPole episodes fall within a few steps: every demo ends in a termination
+    env = gym.make("CartPole-v1", max_episode_steps=100)
+    demos = random_demos(env, n_episodes=5)
+    assert demos.terminated.sum() == 5
+    model = IQLearn(
+        "MlpPolicy", env, expert_data=demos, online=False, terminal_value="learned", batch_size=16, policy_kwargs=TINY, seed=0
+    )
+    before = terminal_value_of(model.q_net).item()
+    model.learn(300)
+    after = terminal_value_of(model.q_net).item()
+    assert before == 0.0 and after != 0.0
+    # recover_reward uses it after a termination: r = Q(s, a) - gamma V_a
+    rows = np.flatnonzero(demos.terminated)
+    r = model.recover_reward(demos.obs[rows], demos.acts[rows], demos.next_obs[rows], demos.terminated[rows])
+    q = model.policy.q_values(th.as_tensor(np.asarray(demos.obs[rows]))).gather(
+        1, th.as_tensor(demos.acts[rows]).long()[:, None]
+    )
+    np.testing.assert_allclose(r, (q.flatten() - model.gamma * after).detach().numpy(), rtol=1e-5)
+
+
+@pytest.mark.parametrize("discrete", [True, False], ids=["soft_q", "sac"])
+def test_the_averaged_policy_acts_and_trails_the_trained_one(discrete, cartpole_demos, pendulum_demos):
+    demos = cartpole_demos if discrete else pendulum_demos
+    env_id = "CartPole-v1" if discrete else "Pendulum-v1"
+    model = IQLearn(
+        "MlpPolicy", env_id, expert_data=demos, online=False, averaged_policy_tau=0.1, batch_size=8, policy_kwargs=TINY, seed=0
+    )
+    trained = model.policy.q_net if discrete else model.policy.actor
+    average = model.policy.q_net_average if discrete else model.policy.actor_average
+    assert average is not None
+    model.learn(40)
+    # the average differs from the trained network, and is what predict() uses
+    assert any(not th.equal(a, b) for a, b in zip(trained.parameters(), average.parameters(), strict=True))
+    obs = th.as_tensor(np.array(demos.obs[:32]), dtype=th.float32)
+    with th.no_grad():
+        expected = average(obs).argmax(dim=1) if discrete else average(obs, deterministic=True)
+    actions, _ = model.predict(np.asarray(demos.obs[:32]), deterministic=True)
+    if discrete:
+        np.testing.assert_array_equal(actions, expected.numpy())
+    else:
+        np.testing.assert_allclose(actions, model.policy.unscale_action(expected.numpy()), rtol=1e-5)
+    # with tau = 1 the average is the trained network after every step
+    copy = IQLearn(
+        "MlpPolicy", env_id, expert_data=demos, online=False, averaged_policy_tau=1.0, batch_size=8, policy_kwargs=TINY
+    )
+    copy.learn(5)
+    trained = copy.policy.q_net if discrete else copy.policy.actor
+    average = copy.policy.q_net_average if discrete else copy.policy.actor_average
+    assert average is not None
+    assert all(th.equal(a, b) for a, b in zip(trained.parameters(), average.parameters(), strict=True))
+
+
+def test_option_values_are_checked(cartpole_demos):
+    with pytest.raises(ValueError, match="terminal_value must be 'zero' or 'learned'"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, terminal_value="one")
+    with pytest.raises(ValueError, match="target_clip must be a number > 0"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, target_clip=-1.0)
+    with pytest.raises(ValueError, match="no reward bound is known"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, target_clip="auto", divergence="js")
+    with pytest.raises(ValueError, match=r"averaged_policy_tau must be in \(0, 1\]"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, averaged_policy_tau=0.0)
