@@ -103,6 +103,7 @@ EXPERTS: dict[str, ExpertSpec] = {
     # Continuous-control envs that hyperparams/iq.yml does not list: the library defaults are checked on them.
     "InvertedDoublePendulum-v5": ExpertSpec(**{**MUJOCO, "save_freq": 25_000}),  # type: ignore[arg-type]
     "LunarLanderContinuous-v3": ExpertSpec(algo="sac", n_episodes=50, save_freq=50_000),
+    "MountainCarContinuous-v0": ExpertSpec(algo="sac", n_episodes=50),
 }
 
 

@@ -47,8 +47,9 @@ PICKLE_SUFFIXES = (".pkl", ".pickle", ".npy")
 
 _OBS_FIELDS = ("obs", "next_obs")
 _WHY = "truncated, corrupt, or holding object arrays?"
-_REQUIRED_KEYS = ("acts", "terminated", "truncated")
-_OPTIONAL_KEYS = ("rews", "trajectory_ids", "episode_returns", "episode_lengths")
+_REQUIRED_KEYS = ("terminated", "truncated")
+# A file without "acts" holds states alone (state-only imitation).
+_OPTIONAL_KEYS = ("acts", "rews", "trajectory_ids", "episode_returns", "episode_lengths")
 
 
 @contextlib.contextmanager
@@ -77,7 +78,8 @@ def to_npz_dict(data: ExpertData) -> dict[str, np.ndarray]:
                 arrays[f"{field}.{key}"] = arr
         else:
             arrays[field] = value
-    arrays["acts"] = data.acts
+    if data.acts is not None:
+        arrays["acts"] = data.acts
     arrays["terminated"] = data.terminated
     arrays["truncated"] = data.truncated
     if data.rews is not None:
@@ -498,6 +500,8 @@ def to_authors_dict(data: ExpertData) -> dict[str, Any]:
         raise ValueError("field 'obs': dict observations cannot be exported to the authors' format")
     if data.rews is None:
         raise ValueError("field 'rews': the authors' format needs rewards, and these data have none")
+    if data.acts is None:
+        raise ValueError("field 'acts': the authors' format needs actions, and these data hold states alone")
     counts = data.rows_per_trajectory
     if not np.array_equal(counts, data.episode_lengths):
         raise ValueError("field 'episode_lengths': the authors' format holds whole trajectories; these data are subsampled")

@@ -269,7 +269,8 @@ class ExpertData:
 
     :param obs: observations, ``(N, *obs_shape)``, or for a gymnasium ``Dict`` space a dict of
         ``(N, *shape_k)`` arrays.
-    :param acts: actions in the env's own action space, ``(N, *act_shape)`` (``(N,)`` integers for Discrete).
+    :param acts: actions in the env's own action space, ``(N, *act_shape)`` (``(N,)`` integers for Discrete), or
+        None for demonstrations of states alone (state-only imitation; see :attr:`has_actions`).
     :param next_obs: the observation after each action, same structure as ``obs``; at an episode end it is
         the true last observation (not the observation after the reset).
     :param terminated: ``(N,)`` bool, the episode reached a terminal state at this transition (no bootstrap).
@@ -287,7 +288,7 @@ class ExpertData:
     """
 
     obs: Observations
-    acts: np.ndarray
+    acts: np.ndarray | None
     next_obs: Observations
     terminated: np.ndarray
     truncated: np.ndarray
@@ -341,10 +342,13 @@ class ExpertData:
         out["obs"] = map_obs(obs, _readonly)
         out["next_obs"] = map_obs(next_obs, _readonly)
 
-        acts = _as_numeric(self.acts, "acts")
-        check_len(acts, "acts")
-        _check_finite(acts, "acts")
-        out["acts"] = _readonly(acts)
+        if self.acts is not None:
+            acts = _as_numeric(self.acts, "acts")
+            check_len(acts, "acts")
+            _check_finite(acts, "acts")
+            out["acts"] = _readonly(acts)
+        else:
+            out["acts"] = None
 
         flags = {}
         for name in ("terminated", "truncated"):
@@ -455,7 +459,8 @@ class ExpertData:
             returns = f", mean_return={float(np.mean(self.episode_returns)):.4g}"
         return (
             f"ExpertData(n_transitions={len(self)}, n_trajectories={self.n_trajectories}, obs_shape={self.obs_shape}, "
-            f"act_shape={self.act_shape}, acts_dtype={self.acts.dtype}, rews={self.rews is not None}{returns}, "
+            f"act_shape={self.act_shape}, acts_dtype={None if self.acts is None else self.acts.dtype}, "
+            f"rews={self.rews is not None}{returns}, "
             f"metadata={self.metadata})"
         )
 
@@ -477,9 +482,14 @@ class ExpertData:
         return tuple(self.obs.shape[1:])
 
     @property
-    def act_shape(self) -> tuple[int, ...]:
-        """Shape of one action (``()`` for Discrete)."""
-        return tuple(self.acts.shape[1:])
+    def act_shape(self) -> tuple[int, ...] | None:
+        """Shape of one action (``()`` for Discrete; None without actions)."""
+        return None if self.acts is None else tuple(self.acts.shape[1:])
+
+    @property
+    def has_actions(self) -> bool:
+        """Whether the demonstrations record the expert's actions (False: states alone, for state-only imitation)."""
+        return self.acts is not None
 
     @property
     def episode_starts(self) -> np.ndarray:
@@ -510,7 +520,7 @@ class ExpertData:
         old_ids = self.trajectory_ids[rows]
         return ExpertData(
             obs=map_obs(self.obs, lambda arr: arr[rows]),
-            acts=self.acts[rows],
+            acts=None if self.acts is None else self.acts[rows],
             next_obs=map_obs(self.next_obs, lambda arr: arr[rows]),
             terminated=self.terminated[rows],
             truncated=self.truncated[rows],
@@ -582,6 +592,10 @@ class ExpertData:
         mask[kept] = True
         return self._take(mask, np.arange(self.n_trajectories))
 
+    def without_actions(self) -> ExpertData:
+        """The same demonstrations with their actions dropped, for state-only imitation (Eq. 16)."""
+        return dataclasses.replace(self, acts=None)
+
     def split(self, holdout_fraction: float, seed: int | None = 0) -> tuple[ExpertData, ExpertData]:
         """Hold out a random part of the transitions, for instance to choose a checkpoint on them.
 
@@ -629,7 +643,8 @@ class ExpertData:
         try:
             _check_against_space(self.obs, observation_space, "obs", check_bounds=False)
             _check_against_space(self.next_obs, observation_space, "next_obs", check_bounds=False)
-            _check_against_space(self.acts, action_space, "acts", check_bounds=True)
+            if self.acts is not None:
+                _check_against_space(self.acts, action_space, "acts", check_bounds=True)
         except ValueError as err:
             raise ValueError(f"{source}: does not fit the env: {err}") from err
 
@@ -639,7 +654,7 @@ class ExpertData:
     def from_transitions(
         cls,
         obs: ObservationsLike,
-        acts: ArrayLike,
+        acts: ArrayLike | None,
         next_obs: ObservationsLike,
         terminated: ArrayLike,
         truncated: ArrayLike,
@@ -652,7 +667,7 @@ class ExpertData:
         must end a trajectory), ``episode_returns`` from ``rews``.
 
         :param obs: ``(N, *obs_shape)`` or a dict of arrays.
-        :param acts: ``(N, *act_shape)``.
+        :param acts: ``(N, *act_shape)``, or None (states alone).
         :param next_obs: same structure as ``obs``.
         :param terminated: ``(N,)`` bool.
         :param truncated: ``(N,)`` bool.
@@ -662,7 +677,7 @@ class ExpertData:
         """
         obs_arr = _obs_structure(obs, "obs")
         next_obs_arr = _obs_structure(next_obs, "next_obs")
-        acts_arr = _as_numeric(acts, "acts")
+        acts_arr = None if acts is None else _as_numeric(acts, "acts")
         terminated_arr = as_bool_array(terminated, "terminated")
         truncated_arr = as_bool_array(truncated, "truncated")
         ids, lengths = trajectory_ids_from_ends(terminated_arr, truncated_arr)

@@ -306,6 +306,7 @@ class IQLearn(OffPolicyAlgorithm):
         self.target_clip = target_clip
         self.averaged_policy_tau = averaged_policy_tau
         self.expert_buffer = None
+        self.state_only = False
         self.log_ent_coef: th.Tensor | None = None
         self.ent_coef_optimizer: th.optim.Adam | None = None
         self._validate_options()
@@ -453,6 +454,15 @@ class IQLearn(OffPolicyAlgorithm):
         if self.expert_subsample != 1:
             jitter = getattr(self, "expert_subsample_jitter", False)  # absent from models saved by sb3-iq 0.1.0
             data = selected.subsample(self.expert_subsample, jitter=jitter, seed=seed)
+        # Eq. 16: without the expert's actions the expert term takes the policy's own actions in the expert's states
+        self.state_only = not data.has_actions
+        if self.state_only and not self.online:
+            raise ValueError(
+                "the demonstrations hold states alone (no 'acts'): state-only imitation (Eq. 16) needs the agent's own "
+                "transitions and is online only; pass online=True, or demos with actions"
+            )
+        if self.state_only and self.divergence == "w1":
+            raise ValueError('divergence="w1" interpolates expert actions, which state-only demos do not have')
         if self.batch_size > len(data):
             warnings.warn(
                 f"batch_size={self.batch_size} is larger than the {len(data)} expert transitions: each batch repeats "
@@ -715,17 +725,18 @@ class IQLearn(OffPolicyAlgorithm):
     def recover_reward(
         self,
         obs: np.ndarray | dict[str, np.ndarray],
-        acts: np.ndarray,
+        acts: np.ndarray | None,
         next_obs: np.ndarray | dict[str, np.ndarray],
         terminated: np.ndarray | None = None,
     ) -> np.ndarray:
         """The learned reward of transitions, Eq. 11: ``r(s, a, s') = Q(s, a) - gamma V(s')``.
 
-        Inputs are as the env gives them (raw observations, actions in the env's action space); they are
-        normalised with the model's ``VecNormalize`` statistics when it has them.
+        Without actions (``acts=None``, as a state-only model learns it, Eq. 16) it is the reward of ``(s, s')``:
+        ``E_{a~pi}[Q(s, a)] - gamma V(s')``. Inputs are as the env gives them (raw observations, actions in the env's
+        action space); they are normalised with the model's ``VecNormalize`` statistics when it has them.
 
         :param obs: (N, *obs_shape) observations s
-        :param acts: (N, *act_shape) actions a
+        :param acts: (N, *act_shape) actions a, or None
         :param next_obs: (N, *obs_shape) next observations s'
         :param terminated: (N,) true where s' is terminal (V(s') = 0 there, or the learned absorbing value with
             ``terminal_value="learned"``); default: none terminal
@@ -735,11 +746,13 @@ class IQLearn(OffPolicyAlgorithm):
         norm = self._vec_normalize_env
         obs_t, _ = self.policy.obs_to_tensor(norm.normalize_obs(obs) if norm is not None else obs)
         next_t, _ = self.policy.obs_to_tensor(norm.normalize_obs(next_obs) if norm is not None else next_obs)
-        acts = np.array(acts)
-        if isinstance(self.action_space, spaces.Box):
-            acts = self.policy.scale_action(acts.reshape(-1, *self.action_space.shape))
-        acts_t = th.as_tensor(acts, device=self.device).reshape(batch_size_of(obs_t), -1)
-        n = acts_t.shape[0]
+        n = batch_size_of(obs_t)
+        acts_t = None
+        if acts is not None:
+            acts = np.array(acts)
+            if isinstance(self.action_space, spaces.Box):
+                acts = self.policy.scale_action(acts.reshape(-1, *self.action_space.shape))
+            acts_t = th.as_tensor(acts, device=self.device).reshape(n, -1)
         done = np.zeros(n, dtype=np.float32) if terminated is None else np.asarray(terminated, dtype=np.float32).reshape(n)
         with th.no_grad():
             q_sa, next_values = self._q_and_next_value(obs_t, acts_t, next_t)
@@ -755,7 +768,10 @@ class IQLearn(OffPolicyAlgorithm):
         """The absorbing state's learned value used by :meth:`recover_reward` (None: V = 0 after a termination)."""
         return None
 
-    def _q_and_next_value(self, obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
+    def _q_and_next_value(
+        self, obs: PyTorchObs, actions: th.Tensor | None, next_obs: PyTorchObs
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """Q(s, a) (``E_{a~pi}[Q(s, a)]`` when ``actions`` is None) and V(s'), for :meth:`recover_reward`."""
         raise NotImplementedError
 
     # ------------------------------------------------------------------ files

@@ -53,9 +53,10 @@ class _ExpertBufferMixin:
             buffer.observations[:, 0] = np.asarray(expert_data.obs).reshape(n, *buffer.obs_shape)
             buffer.next_observations[:, 0] = np.asarray(expert_data.next_obs).reshape(n, *buffer.obs_shape)
             self.initial_observations = np.array(initial)
-        # (N, *act_shape) -> (N, 1, action_dim)
-        actions = _scaled_actions(np.asarray(expert_data.acts), action_space)
-        buffer.actions[:, 0] = actions.reshape(n, get_action_dim(action_space))
+        # (N, *act_shape) -> (N, 1, action_dim); demos of states alone leave the actions at 0 (never read)
+        if expert_data.acts is not None:
+            actions = _scaled_actions(np.asarray(expert_data.acts), action_space)
+            buffer.actions[:, 0] = actions.reshape(n, get_action_dim(action_space))
         # Only true terminations end the bootstrap; truncated rows stay non-terminal (timeouts stay 0).
         buffer.dones[:, 0] = expert_data.terminated.astype(np.float32)
         if expert_data.rews is not None:

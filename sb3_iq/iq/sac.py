@@ -106,6 +106,10 @@ class IQLearnSAC(IQLearn):
                 data_actions.append(other_actions[n_rows:])
             q_data = self._critic_q(data_obs, th.cat(data_actions, dim=0))  # (n_critics, rows)
             q_sa = q_data[:, :n_rows]
+            if self.state_only:
+                # Eq. 16: the expert's states with the policy's actions, Q(s, a ~ pi); the critic's loss sees them as data
+                n = batch.n_expert
+                q_sa = th.cat([q_pi[:, :n], q_sa[:, n:]], dim=1)
             # V(s) = Q(s, a~pi) - alpha log pi(a|s); the critic's loss sees the actor's output as data.
             values = losses.soft_value_continuous(q_pi, log_prob_s.detach(), temperature)  # (n_critics, 2B)
             if self.use_target_network:
@@ -193,10 +197,15 @@ class IQLearnSAC(IQLearn):
         return terminal_value_of(self.critic).min() if self.terminal_value == "learned" else None
 
     def _q_and_next_value(
-        self, obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs, n_action_samples: int = 16
+        self, obs: PyTorchObs, actions: th.Tensor | None, next_obs: PyTorchObs, n_action_samples: int = 16
     ) -> tuple[th.Tensor, th.Tensor]:
         temperature = self._current_temperature()
-        q_sa = self._critic_q(obs, actions.float()).min(dim=0).values
+        if actions is None:  # E_{a~pi}[Q(s, a)], averaged over n_action_samples actions
+            q_sa = th.stack(
+                [self._critic_q(obs, self.actor.action_log_prob(obs)[0]).min(dim=0).values for _ in range(n_action_samples)]
+            ).mean(dim=0)
+        else:
+            q_sa = self._critic_q(obs, actions.float()).min(dim=0).values
         # V(s') = E_{a'~pi}[Q(s', a') - alpha log pi(a'|s')], averaged over n_action_samples actions.
         estimates = []
         for _ in range(n_action_samples):

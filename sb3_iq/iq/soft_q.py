@@ -86,6 +86,11 @@ class IQLearnSoftQ(IQLearn):
             if needs_initial:
                 initial_values = losses.soft_value_discrete(q_all[-batch_size_of(initial_obs) :], temperature)
             q_sa = q_s.gather(1, actions).flatten()  # (2B,)
+            if self.state_only:
+                # Eq. 16: the expert's states with the policy's actions, E_{a~pi}[Q(s, a)] (pi held fixed)
+                n = batch.n_expert
+                pi = th.softmax(q_s[:n].detach() / temperature, dim=1)
+                q_sa = th.cat([(pi * q_s[:n]).sum(dim=1), q_sa[n:]])
             terminal_value, terminal_value_target = None, None
             if self.terminal_value == "learned":
                 terminal_value = terminal_value_of(self.q_net)
@@ -135,9 +140,15 @@ class IQLearnSoftQ(IQLearn):
     def _terminal_value_for_rewards(self) -> th.Tensor | None:
         return terminal_value_of(self.q_net) if self.terminal_value == "learned" else None
 
-    def _q_and_next_value(self, obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
+    def _q_and_next_value(
+        self, obs: PyTorchObs, actions: th.Tensor | None, next_obs: PyTorchObs
+    ) -> tuple[th.Tensor, th.Tensor]:
         temperature = self._current_temperature()
-        q_sa = self.policy.q_values(obs).gather(1, actions.long()).flatten()
+        q = self.policy.q_values(obs)
+        if actions is None:
+            q_sa = (th.softmax(q / temperature, dim=1) * q).sum(dim=1)
+        else:
+            q_sa = q.gather(1, actions.long()).flatten()
         next_values = losses.soft_value_discrete(self.policy.q_values(next_obs), temperature)
         return q_sa, next_values
 

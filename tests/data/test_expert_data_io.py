@@ -420,7 +420,6 @@ def _empty(arrays: dict[str, Any]) -> None:
 IDS = np.repeat(np.arange(5), LENGTHS)
 
 BAD_FILES = {
-    "missing acts": (_mutated(acts=None), "field 'acts': missing key"),
     "missing next_obs": (_mutated(next_obs=None), "field 'next_obs': missing key"),
     "missing truncated": (_mutated(truncated=None), "field 'truncated': missing key"),
     "acts too short": (_mutated(acts=lambda a: a["acts"][:-1]), "field 'acts': has 29 entries, expected 30"),

@@ -125,10 +125,13 @@ def check(data: ExpertData) -> None:
     n = len(data)
     assert n >= 1 and data.trajectory_ids.shape == (n,) and data.episode_lengths.shape == (data.n_trajectories,)
     assert np.all(data.rows_per_trajectory <= data.episode_lengths)
-    for name in ("acts", "terminated", "truncated", "trajectory_ids", "episode_lengths"):
+    for name in ("terminated", "truncated", "trajectory_ids", "episode_lengths"):
         assert not getattr(data, name).flags.writeable, name
-    if data.acts.dtype.kind == "f":
-        assert np.isfinite(data.acts).all()
+    assert data.has_actions == (data.acts is not None)  # demos of states alone have no actions
+    if data.acts is not None:
+        assert not data.acts.flags.writeable and len(data.acts) == n
+        if data.acts.dtype.kind == "f":
+            assert np.isfinite(data.acts).all()
 
 
 @FUZZ

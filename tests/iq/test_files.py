@@ -8,6 +8,7 @@ import subprocess
 import sys
 import textwrap
 import time
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -92,9 +93,12 @@ def test_loading_broken_files_raises_value_error(cartpole_demos, tmp_path):
         (tmp_path / "cut.zip").write_bytes(whole[:cut])
         with pytest.raises(ValueError, match=r"cut\.zip: is not a complete"):
             IQLearn.load(tmp_path / "cut.zip")
+    # bytes changed inside the stored weights (not in a header field no reader checks, such as a timestamp)
+    with zipfile.ZipFile(tmp_path / "m.zip") as archive:
+        info = archive.getinfo("policy.pth")
+    start = info.header_offset + 30 + len(info.filename.encode()) + len(info.extra) + info.compress_size // 2
     flipped = bytearray(whole)
-    middle = len(flipped) // 2
-    flipped[middle : middle + 8] = bytes(8)
+    flipped[start : start + 8] = bytes(b ^ 0xFF for b in flipped[start : start + 8])
     (tmp_path / "flipped.zip").write_bytes(bytes(flipped))
     with pytest.raises(ValueError, match=r"flipped\.zip: is (a corrupt|not a complete)"):
         IQLearn.load(tmp_path / "flipped.zip")

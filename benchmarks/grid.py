@@ -1,0 +1,487 @@
+"""The benchmark grid: env x method x demos x subsampling x expert file x seed, scored as users meet it.
+
+Every run trains one method on one cell's demos and stores one JSON line in ``benchmarks/results/grid.jsonl``: the
+final policy's return (deterministic, 50 episodes), an evaluation curve (10 episodes every 2k gradient steps offline,
+every 2k env steps online up to 50k steps and every 10k beyond), the best point of that curve (best-of-training, to
+set beside the paper's figures), their normalised scores ``(return - random) / (expert - random)`` (expert: the demo
+file's mean return; random: the uniform random policy's), timings, machine and versions. Finished runs are skipped,
+so an interrupted ``run`` resumes where it stopped.
+
+Cells come in two splits. **Tune** cells use the demo files that settings were chosen on (the files shipped first);
+**report** cells use demos of a second, independently trained expert that no setting was chosen on. Cells of envs
+that ``hyperparams/iq.yml`` does not list are run with the library defaults.
+
+Usage::
+
+    python benchmarks/grid.py list                                  # the suites, their cells and methods
+    python benchmarks/grid.py run offline-tune --jobs 2             # all seeds and methods of a suite
+    python benchmarks/grid.py run offline-tune --methods iq --seeds 0 1 2 --variant target --set use_target_network=True
+    python benchmarks/grid.py run online-report --quick --results /tmp/grid.jsonl   # tiny budgets (the test's mode)
+    python benchmarks/grid.py report                                # tables into docs/benchmarks.md, plots into docs/images/
+
+``--set KEY=VALUE`` overrides an IQ-Learn argument and ``--variant NAME`` labels such runs in the tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import contextlib
+import dataclasses
+import fcntl
+import json
+import time
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+import yaml
+from baselines import BC, imitation_available, random_return, train_gail
+from provenance import provenance
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.evaluation import evaluate_policy
+from tqdm.auto import tqdm
+
+from sb3_iq import SQIL, ExpertData, IQLearn, expert_data_path
+from sb3_iq.common.selection import DemoLikelihoodCallback
+from sb3_iq.paths import hyperparams_path
+
+RESULTS = Path(__file__).resolve().parent / "results" / "grid.jsonl"
+RANDOM_RETURNS = Path(__file__).resolve().parent / "results" / "random_returns.json"
+REPO = Path(__file__).resolve().parents[1]
+
+#: IQ-Learn keys that SQIL does not take, and RL Zoo / demo keys of hyperparams/iq.yml that no algorithm takes here.
+IQ_ONLY = ("divergence", "alpha_chi", "value_term", "chi2_on_agent", "use_target_network", "lambda_gp", "online")
+IQ_ONLY += ("terminal_value", "target_clip", "averaged_policy_tau")
+NOT_ALGORITHM = ("n_timesteps", "policy", "normalize", "n_envs", "env_wrapper", "frame_stack", "callback")
+DEMO_KEYS = ("expert_data", "n_expert_trajectories", "expert_subsample", "expert_subsample_jitter")
+FINAL_EPISODES, CURVE_EPISODES = 50, 10
+#: With --holdout, this share of a run's demo transitions is kept out of training to choose a checkpoint on.
+HOLDOUT_FRACTION = 0.2
+
+
+@dataclasses.dataclass(frozen=True)
+class Cell:
+    """What a run trains on, apart from the method and the seed.
+
+    :param env_id: the env
+    :param demos: the shipped demo file (its stem in ``expert_data/``)
+    :param n_demos: how many whole trajectories, chosen by the run's seed
+    :param subsample: keep every k-th transition (the paper's plain stride), 1 for whole demos
+    :param online: interact with the env, or learn from the demos alone
+    :param budget: gradient steps offline, env steps online
+    :param split: ``"tune"`` (settings were chosen on these demos) or ``"report"`` (an independent expert's)
+    :param config: ``"yaml"`` (the env's entry of ``hyperparams/iq.yml``, less its demo keys) or ``"defaults"``
+    :param jitter: one random transition per window of ``subsample`` instead of the first
+    """
+
+    env_id: str
+    demos: str
+    n_demos: int
+    subsample: int
+    online: bool
+    budget: int
+    split: str
+    config: str = "yaml"
+    jitter: bool = False
+
+    @property
+    def eval_every(self) -> int:
+        if not self.online:
+            return 2000
+        return 2000 if self.budget <= 50_000 else 10_000
+
+
+def _offline(env_id: str, tune: str, report: str, subsample: int, budget: int) -> list[Cell]:
+    return [
+        Cell(env_id, demos, n, subsample, False, budget, split)
+        for split, demos in (("tune", tune), ("report", report))
+        for n in (1, 3, 10)
+    ]
+
+
+OFFLINE = [
+    *_offline("CartPole-v1", "CartPole-v1_ppo", "CartPole-v1_ppo-s1", 20, 20_000),
+    *_offline("Acrobot-v1", "Acrobot-v1", "Acrobot-v1_ppo", 5, 50_000),
+    *_offline("LunarLander-v3", "LunarLander-v3", "LunarLander-v3_ppo-s1", 5, 100_000),
+]
+PENDULUM = [
+    Cell("Pendulum-v1", "Pendulum-v1", 3, 1, True, 20_000, "tune"),
+    Cell("Pendulum-v1", "Pendulum-v1_td3", 3, 1, True, 20_000, "report"),
+]
+MUJOCO = [Cell(env, f"{env}_sac-s1", 1, 1, True, 300_000, "report") for env in ("Hopper-v5", "HalfCheetah-v5", "Walker2d-v5")]
+UNLISTED = [
+    Cell(env, env, n, 1, True, 100_000, "report", config="defaults")
+    for env in ("InvertedDoublePendulum-v5", "MountainCarContinuous-v0")
+    for n in (1, 3)
+]
+
+#: suite -> (cells, methods, seeds of a cell)
+SUITES: dict[str, tuple[list[Cell], tuple[str, ...]]] = {
+    "offline-tune": ([c for c in OFFLINE if c.split == "tune"], ("iq", "bc")),
+    "offline-report": ([c for c in OFFLINE if c.split == "report"], ("iq", "bc")),
+    "online-tune": ([c for c in PENDULUM if c.split == "tune"], ("iq", "sqil", "bc", "gail")),
+    "online-report": ([c for c in PENDULUM if c.split == "report"], ("iq", "sqil", "bc", "gail")),
+    "mujoco-report": (MUJOCO, ("iq", "sqil", "bc")),
+    "unlisted-report": (UNLISTED, ("iq", "bc", "sqil")),
+}
+
+#: The paper's figures for a cell (IQ chi^2, BC), by (env, demos): Fig. 2 offline (read off the plot), Table 3 online.
+PAPER: dict[tuple[str, int], tuple[float | None, float | None]] = {
+    ("CartPole-v1", 1): (459, 173), ("CartPole-v1", 3): (485, 302), ("CartPole-v1", 10): (500, 450),
+    ("Acrobot-v1", 1): (-82, -160), ("Acrobot-v1", 3): (-75, -90), ("Acrobot-v1", 10): (-75, -75),
+    ("LunarLander-v3", 1): (127, -50), ("LunarLander-v3", 3): (239, 69), ("LunarLander-v3", 10): (285, 252),
+    ("Hopper-v5", 1): (3546, None), ("HalfCheetah-v5", 1): (5077, None), ("Walker2d-v5", 1): (5134, None),
+}  # fmt: skip
+
+
+def seeds_of(cell: Cell) -> list[int]:
+    """>= 10 seeds offline (5 for 10 demos), 5 for Pendulum, 3 for the long online cells."""
+    if not cell.online:
+        return list(range(5 if cell.n_demos >= 10 else 10))
+    return list(range(5 if cell.budget <= 50_000 else 3))
+
+
+# ------------------------------------------------------------------ settings of a run
+
+
+def yaml_settings(env_id: str) -> dict[str, Any]:
+    """The env's entry of ``hyperparams/iq.yml`` as IQLearn arguments, less the demo and RL Zoo keys."""
+    entries = yaml.safe_load(hyperparams_path("iq").read_text())
+    if env_id not in entries:
+        raise KeyError(f"hyperparams/iq.yml has no entry for {env_id}: give the cell config='defaults'")
+    entry = {key: value for key, value in entries[env_id].items() if key not in NOT_ALGORITHM + DEMO_KEYS}
+    if isinstance(entry.get("policy_kwargs"), str):
+        entry["policy_kwargs"] = eval(entry["policy_kwargs"], {"nn": th.nn, "dict": dict})  # as RL Zoo reads it
+    return entry
+
+
+def settings_of(cell: Cell, overrides: dict[str, Any]) -> dict[str, Any]:
+    base = yaml_settings(cell.env_id) if cell.config == "yaml" else {}
+    return {**base, **overrides}
+
+
+def budget_of(cell: Cell, quick: bool) -> int:
+    return (300 if cell.online else 200) if quick else cell.budget
+
+
+def load_demos(cell: Cell, seed: int) -> ExpertData:
+    """The cell's demos as a run with this seed sees them: its trajectories, subsampled (and jittered) by seed."""
+    return ExpertData.load(
+        expert_data_path(cell.demos),
+        n_trajectories=cell.n_demos,
+        subsample=cell.subsample,
+        subsample_jitter=cell.jitter,
+        seed=seed,
+    )
+
+
+def expert_return(cell: Cell) -> float:
+    data = ExpertData.load(expert_data_path(cell.demos))
+    assert data.episode_returns is not None
+    return float(np.mean(data.episode_returns))
+
+
+def random_returns(env_id: str) -> float:
+    """The uniform random policy's mean return over 50 episodes, measured once per env and kept in a file."""
+    with _locked(RANDOM_RETURNS.with_suffix(".lock")):
+        known = json.loads(RANDOM_RETURNS.read_text()) if RANDOM_RETURNS.exists() else {}
+        if env_id not in known:
+            known[env_id] = random_return(env_id, 50, seed=20_000)
+            RANDOM_RETURNS.write_text(json.dumps(dict(sorted(known.items())), indent=2) + "\n")
+        return float(known[env_id])
+
+
+@contextlib.contextmanager
+def _locked(path: Path) -> Iterator[None]:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+# ------------------------------------------------------------------ one run
+
+
+class Curve:
+    """Evaluations of the acting policy during training: ``points`` of ``(step, mean return)``."""
+
+    def __init__(self, env_id: str, seed: int, episodes: int) -> None:
+        self.env = make_vec_env(env_id, n_envs=min(episodes, 10), seed=10_000 + seed)
+        self.episodes = episodes
+        self.points: list[tuple[int, float]] = []
+
+    def __call__(self, model: Any, step: int) -> None:
+        mean, _ = evaluate_policy(model, self.env, n_eval_episodes=self.episodes, deterministic=True)
+        self.points.append((int(step), float(mean)))
+
+
+class CurveCallback(BaseCallback):
+    """SB3 callback evaluating ``curve`` every ``every`` steps (gradient steps offline, env steps online)."""
+
+    def __init__(self, curve: Curve, every: int) -> None:
+        super().__init__()
+        self.curve, self.every = curve, every
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps % self.every == 0:
+            self.curve(self.model, self.num_timesteps)
+        return True
+
+
+def train(
+    cell: Cell,
+    method: str,
+    settings: dict[str, Any],
+    seed: int,
+    budget: int,
+    curve: Curve,
+    every: int,
+    selection: DemoLikelihoodCallback | None = None,
+) -> Any:
+    """Train ``method`` on the cell's demos; return something with SB3's ``predict``."""
+    demos = load_demos(cell, seed)
+    if selection is not None:
+        demos = demos.split(HOLDOUT_FRACTION, seed=seed)[0]
+    if method in ("iq", "sqil"):
+        algo = IQLearn if method == "iq" else SQIL
+        kwargs = dict(settings)
+        if method == "sqil":
+            kwargs = {key: value for key, value in kwargs.items() if key not in IQ_ONLY}
+        else:
+            kwargs["online"] = cell.online
+        model = algo("MlpPolicy", cell.env_id, expert_data=demos, seed=seed, **kwargs)
+        callbacks: list[BaseCallback] = [CurveCallback(curve, every)]
+        if selection is not None:
+            callbacks.append(selection)
+        model.learn(budget, callback=callbacks)
+        return model
+    env = make_vec_env(cell.env_id, n_envs=1)
+    discrete = hasattr(env.action_space, "n")
+    policy_kwargs = settings.get("policy_kwargs", {})
+    net_arch = list(policy_kwargs.get("net_arch", [64, 64] if discrete else [256, 256]))
+    batch_size = int(settings.get("batch_size", 32 if discrete else 256))
+    if method == "bc":
+        learning_rate = float(settings.get("learning_rate", 1e-4) if discrete else settings.get("actor_learning_rate", 3e-4))
+        activation = policy_kwargs.get("activation_fn", th.nn.ELU)
+        bc = BC(env.observation_space, env.action_space, net_arch, activation, learning_rate, seed)
+        # As many gradient steps as IQ-Learn takes; the curve counts them in the cell's units (env steps online)
+        per_unit = int(settings.get("gradient_steps", 1)) if cell.online else 1
+        every_step = every * per_unit
+        return bc.learn(
+            demos, budget * per_unit, batch_size, callback=lambda step: step % every_step == 0 and curve(bc, step // per_unit)
+        )
+    if method == "gail":
+        if not cell.online:
+            raise ValueError("GAIL is online only")
+        next_mark = [every]
+
+        def on_round(generator: Any, steps: int) -> None:
+            while steps >= next_mark[0]:  # the curve's points fall between rounds: each is taken at the round after
+                curve(generator, next_mark[0])
+                next_mark[0] += every
+
+        return train_gail(cell.env_id, demos, budget, net_arch, batch_size, seed, on_round)
+    raise ValueError(f"unknown method {method!r}")
+
+
+def run_one(
+    cell: Cell, method: str, variant: str, overrides: dict[str, Any], seed: int, quick: bool, holdout: bool = False
+) -> dict[str, Any]:
+    th.set_num_threads(1)
+    budget = budget_of(cell, quick)
+    every = max(budget // 2, 1) if quick else cell.eval_every
+    curve = Curve(cell.env_id, seed, 2 if quick else CURVE_EPISODES)
+    settings = settings_of(cell, overrides)
+    if quick and cell.online:
+        settings = {**settings, "learning_starts": 50}
+    selection = None
+    if holdout:
+        if method != "iq":
+            raise ValueError("--holdout chooses IQ-Learn checkpoints: use it with --methods iq")
+        selection = DemoLikelihoodCallback(load_demos(cell, seed).split(HOLDOUT_FRACTION, seed=seed)[1], every)
+    start = time.perf_counter()
+    model = train(cell, method, settings, seed, budget, curve, every, selection)
+    train_seconds = time.perf_counter() - start
+    if not curve.points or curve.points[-1][0] != budget:
+        curve(model, budget)
+    final_env = make_vec_env(cell.env_id, n_envs=10, seed=20_000 + seed)
+    episodes = 2 if quick else FINAL_EPISODES
+    final_mean, final_std = evaluate_policy(model, final_env, n_eval_episodes=episodes, deterministic=True)
+    expert, random = expert_return(cell), random_returns(cell.env_id)
+    best_step, best = max(curve.points, key=lambda point: point[1])
+
+    def normalised(value: float) -> float:
+        return (value - random) / (expert - random)
+
+    extra: dict[str, Any] = {}
+    if selection is not None:
+        # The checkpoint with the best held-out demo likelihood, scored like the final policy
+        selection.load_best(model)
+        selected_env = make_vec_env(cell.env_id, n_envs=10, seed=20_000 + seed)
+        selected, _ = evaluate_policy(model, selected_env, n_eval_episodes=episodes, deterministic=True)
+        extra = dict(
+            selected_return=float(selected),
+            selected_step=selection.best_step,
+            normalised_selected=normalised(float(selected)),
+            holdout_log_likelihood=selection.history,
+        )
+
+    return dict(
+        **extra,
+        **dataclasses.asdict(cell),
+        method=method,
+        variant=variant,
+        overrides={
+            key: repr(value) if not isinstance(value, int | float | str | bool) else value for key, value in overrides.items()
+        },
+        seed=seed,
+        quick=quick,
+        budget_run=budget,
+        final_return=float(final_mean),
+        final_std=float(final_std),
+        final_episodes=episodes,
+        best_return=float(best),
+        best_step=int(best_step),
+        curve=curve.points,
+        expert_return=expert,
+        random_return=random,
+        normalised_final=normalised(float(final_mean)),
+        normalised_best=normalised(float(best)),
+        demo_transitions=len(load_demos(cell, seed)),
+        train_seconds=round(train_seconds, 1),
+        **provenance(),
+    )
+
+
+# ------------------------------------------------------------------ the results file
+
+
+def run_key(row: dict[str, Any]) -> tuple[Any, ...]:
+    cell = tuple(row[field.name] for field in dataclasses.fields(Cell))
+    return (*cell, row["method"], row["variant"], row["seed"], row.get("quick", False))
+
+
+def read_results(path: Path) -> list[dict[str, Any]]:
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def append_result(path: Path, row: dict[str, Any]) -> None:
+    with _locked(path.with_suffix(".lock")), path.open("a") as out:
+        out.write(json.dumps(row) + "\n")
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    overrides: dict[str, Any] = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        try:
+            overrides[key] = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            overrides[key] = value
+    return overrides
+
+
+def command_run(args: argparse.Namespace) -> None:
+    cells, methods = SUITES[args.suite]
+    methods = tuple(args.methods or methods)
+    if "gail" in methods and not imitation_available():
+        print("GAIL skipped: the imitation library does not import here (pip install --no-deps imitation)")
+        methods = tuple(m for m in methods if m != "gail")
+    overrides = parse_overrides(args.set)
+    variant = args.variant or ("default" if not overrides else ",".join(f"{k}={v}" for k, v in sorted(overrides.items())))
+    if args.holdout and not variant.endswith("holdout"):
+        variant = "holdout" if variant == "default" else f"{variant}+holdout"
+    results = Path(args.results)
+    done = {run_key(row) for row in read_results(results)}
+    todo = []
+    for cell in cells:
+        if args.env and cell.env_id not in args.env:
+            continue
+        if args.demos and cell.n_demos not in args.demos:
+            continue
+        for method in methods:
+            if method in ("sqil", "gail") and not cell.online:
+                continue
+            for seed in args.seeds if args.seeds is not None else seeds_of(cell):
+                probe = {**dataclasses.asdict(cell), "method": method, "variant": variant, "seed": seed, "quick": args.quick}
+                if run_key(probe) not in done:
+                    todo.append((cell, method, seed))
+    print(f"{args.suite}: {len(todo)} runs to do ({len(done)} rows already in {results.name})")
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool, tqdm(total=len(todo), desc=args.suite, unit="run") as bar:
+        futures = {
+            pool.submit(run_one, cell, method, variant, overrides, seed, args.quick, args.holdout): (cell, method, seed)
+            for cell, method, seed in todo
+        }
+        for future in as_completed(futures):
+            cell, method, seed = futures[future]
+            row = future.result()
+            append_result(results, row)
+            bar.update(1)
+            tqdm.write(
+                f"{cell.env_id} {cell.split} {cell.n_demos} demos {method}/{variant} seed {seed}: "
+                f"final {row['final_return']:.1f} (normalised {row['normalised_final']:.2f}), "
+                f"best {row['best_return']:.1f}, {row['train_seconds']:.0f} s"
+            )
+
+
+def command_list(_: argparse.Namespace) -> None:
+    for name, (cells, methods) in SUITES.items():
+        print(f"{name}: methods {', '.join(methods)}")
+        for cell in cells:
+            seeds = seeds_of(cell)
+            mode = "online" if cell.online else "offline"
+            print(
+                f"  {cell.env_id:26s} {cell.demos:28s} {cell.n_demos:2d} demos, every {cell.subsample:2d}, {mode}, "
+                f"{cell.budget:>7,} steps, {cell.config}, seeds {seeds[0]}-{seeds[-1]}"
+            )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    commands = parser.add_subparsers(dest="command", required=True)
+    commands.add_parser("list", help="the suites, their cells and methods")
+    run = commands.add_parser("run", help="run a suite's missing runs")
+    run.add_argument("suite", choices=sorted(SUITES))
+    run.add_argument("--methods", nargs="+", choices=["iq", "sqil", "bc", "gail"])
+    run.add_argument("--seeds", type=int, nargs="+", default=None, help="default: the cell's own seeds")
+    run.add_argument("--env", nargs="+", help="only these envs")
+    run.add_argument("--demos", type=int, nargs="+", help="only cells with these numbers of demos")
+    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override an IQ-Learn argument")
+    run.add_argument("--variant", default=None, help="name of the overrides in the tables (default: the overrides)")
+    run.add_argument("--jobs", type=int, default=1, help="runs in parallel, one core each")
+    run.add_argument(
+        "--holdout",
+        action="store_true",
+        help=f"keep {HOLDOUT_FRACTION:.0%} of the demo transitions out of training and score the checkpoint with the best "
+        "held-out likelihood too (a separate variant: it trains on less data)",
+    )
+    run.add_argument("--quick", action="store_true", help="tiny budgets and evaluations (a smoke test of the grid)")
+    run.add_argument("--results", default=str(RESULTS), help="the results file")
+    report = commands.add_parser("report", help="tables and plots from the results file")
+    report.add_argument("--results", default=str(RESULTS))
+    report.add_argument("--images", default=str(REPO / "docs" / "images"))
+    report.add_argument("--doc", default=str(REPO / "docs" / "benchmarks.md"), help="the page whose marked block is rewritten")
+    report.add_argument("--include-quick", action="store_true", help="report --quick runs too (the test's smoke check)")
+    args = parser.parse_args()
+    if args.command == "list":
+        command_list(args)
+    elif args.command == "run":
+        command_run(args)
+    else:
+        from grid_report import command_report
+
+        command_report(args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,73 @@
+"""The Loop MDP of the paper's Appendix E.1 (Fig. 14): where imitating actions is not enough and the dynamics help."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+
+class LoopMDP(gym.Env[np.ndarray, np.int64]):
+    """Three states, two actions, 100 steps; one-hot observations.
+
+    In ``s0``, action ``a1`` earns 1 and leads to ``s1`` with probability ``1 - p`` and to ``s2`` with probability
+    ``p``; ``a0`` earns 0 and stays. In ``s1``, ``a0`` earns 1 and leads back to ``s0``; ``a1`` earns 0 and stays. In
+    ``s2``, ``a1`` earns 1 and leads to ``s1``; ``a0`` earns 0 and stays. The expert earns 1 at every step (100 per
+    episode). A demonstration that never went through ``s2`` does not show what to do there: a learner that only
+    matches the expert's actions in the expert's states has no reason to take ``a1`` in ``s2``, while one that knows
+    the dynamics can tell that ``a1`` leads back to the states the expert visits.
+
+    :param p: probability that ``a1`` in ``s0`` leads to ``s2``
+    :param max_steps: episode length (a time limit, never a termination)
+    """
+
+    metadata = {"render_modes": []}
+    #: (state, action) -> (reward, {next state: probability}), p filled in at construction
+    N_STATES, N_ACTIONS = 3, 2
+
+    def __init__(self, p: float = 0.5, max_steps: int = 100) -> None:
+        if not 0 <= p <= 1:
+            raise ValueError(f"p must be in [0, 1], got {p}")
+        self.p = p
+        self.max_steps = max_steps
+        self.observation_space = spaces.Box(0.0, 1.0, (self.N_STATES,), dtype=np.float32)
+        self.action_space = spaces.Discrete(self.N_ACTIONS)
+        self.state = 0
+        self.steps = 0
+
+    def transition_model(self) -> tuple[np.ndarray, np.ndarray]:
+        """``P[s, a, s']`` and ``R[s, a]`` (for the tabular solvers and the tests)."""
+        P = np.zeros((3, 2, 3))
+        R = np.zeros((3, 2))
+        P[0, 1, 1], P[0, 1, 2], R[0, 1] = 1 - self.p, self.p, 1.0
+        P[0, 0, 0] = 1.0
+        P[1, 0, 0], R[1, 0] = 1.0, 1.0
+        P[1, 1, 1] = 1.0
+        P[2, 1, 1], R[2, 1] = 1.0, 1.0
+        P[2, 0, 2] = 1.0
+        return P, R
+
+    def _obs(self) -> np.ndarray:
+        obs = np.zeros(self.N_STATES, dtype=np.float32)
+        obs[self.state] = 1.0
+        return obs
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self.state, self.steps = 0, 0
+        return self._obs(), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        P, R = self.transition_model()
+        action = int(action)
+        reward = float(R[self.state, action])
+        self.state = int(self.np_random.choice(self.N_STATES, p=P[self.state, action]))
+        self.steps += 1
+        return self._obs(), reward, False, self.steps >= self.max_steps, {"state": self.state}
+
+
+def expert_action(state: int) -> int:
+    """The optimal action of each state: ``a1`` in ``s0`` and ``s2``, ``a0`` in ``s1``."""
+    return 0 if state == 1 else 1

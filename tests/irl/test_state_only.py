@@ -1,0 +1,60 @@
+"""State-only imitation (Eq. 16): demos without actions, online only, and a reward of (s, s')."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from sb3_iq import ExpertData, IQLearn
+
+TINY = dict(net_arch=[16, 16])
+
+
+def test_demos_without_actions_load_and_say_so(cartpole_demos, tmp_path):
+    states = cartpole_demos.without_actions()
+    assert not states.has_actions and states.acts is None and states.act_shape is None
+    assert cartpole_demos.has_actions
+    states.save(tmp_path / "states.npz")
+    assert "acts" not in np.load(tmp_path / "states.npz").files
+    loaded = ExpertData.load(tmp_path / "states.npz")
+    assert not loaded.has_actions and len(loaded) == len(cartpole_demos)
+    np.testing.assert_array_equal(loaded.obs, cartpole_demos.obs)
+    built = ExpertData.from_transitions(states.obs, None, states.next_obs, states.terminated, states.truncated)
+    assert not built.has_actions
+    with pytest.raises(ValueError, match="needs actions"):
+        states.to_authors_dict()
+
+
+@pytest.mark.parametrize("env_id, demos_name", [("CartPole-v1", "cartpole_demos"), ("Pendulum-v1", "pendulum_demos")])
+def test_state_only_trains_online_and_recovers_rewards_of_states(env_id, demos_name, request):
+    demos = request.getfixturevalue(demos_name)
+    states = demos.without_actions()
+    model = IQLearn(
+        "MlpPolicy", env_id, expert_data=states, batch_size=8, learning_starts=20, buffer_size=500, policy_kwargs=TINY, seed=0
+    )
+    assert model.state_only
+    model.learn(80)
+    assert np.isfinite(model.logger.name_to_value["train/loss"])
+    rewards = model.recover_reward(states.obs[:5], None, states.next_obs[:5], states.terminated[:5])
+    assert rewards.shape == (5,) and np.isfinite(rewards).all()
+
+
+def test_state_only_offline_is_refused(cartpole_demos):
+    with pytest.raises(ValueError, match=r"state-only imitation .* is online only"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos.without_actions(), online=False)
+
+
+def test_the_expert_term_takes_the_policys_actions(cartpole_demos):
+    # With the expert's actions replaced by garbage, a state-only model's loss must not change: it never reads them.
+    states = cartpole_demos.without_actions()
+    flipped = dataclasses.replace(cartpole_demos, acts=1 - np.asarray(cartpole_demos.acts)).without_actions()
+    losses = []
+    for data in (states, flipped):
+        model = IQLearn(
+            "MlpPolicy", "CartPole-v1", expert_data=data, batch_size=8, learning_starts=20, policy_kwargs=TINY, seed=0
+        )
+        model.learn(40)
+        losses.append(model.logger.name_to_value["train/loss"])
+    assert losses[0] == losses[1]

@@ -1,0 +1,52 @@
+"""The benchmark grid end to end in its --quick mode: runs of every method, a resumed run skipped, tables and plots."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def grid(*args: str) -> str:
+    result = subprocess.run(
+        [sys.executable, "grid.py", *args], cwd=REPO / "benchmarks", capture_output=True, text=True, timeout=900
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    return result.stdout
+
+
+def test_quick_grid_runs_every_method_resumes_and_reports(tmp_path):
+    results = tmp_path / "grid.jsonl"
+    grid("run", "offline-report", "--quick", "--env", "CartPole-v1", "--demos", "1", "--seeds", "0", "--results", str(results))
+    out = grid("run", "online-report", "--quick", "--seeds", "0", "--jobs", "2", "--results", str(results))
+    rows = [json.loads(line) for line in results.read_text().splitlines()]
+    methods = sorted({(row["env_id"], row["method"]) for row in rows})
+    expected = {
+        ("CartPole-v1", "iq"),
+        ("CartPole-v1", "bc"),
+        ("Pendulum-v1", "iq"),
+        ("Pendulum-v1", "sqil"),
+        ("Pendulum-v1", "bc"),
+    }
+    assert expected <= set(methods)
+    assert ("Pendulum-v1", "gail") in methods or "GAIL skipped" in out
+    for row in rows:
+        assert row["quick"] and row["split"] == "report" and row["curve"], row
+        assert row["curve"][-1][0] == row["budget_run"]  # the final policy is a point of the curve
+        assert row["best_return"] == max(value for _, value in row["curve"])
+        assert "machine" in row and "versions" in row
+    # a second call finds everything done
+    again = grid("run", "online-report", "--quick", "--seeds", "0", "--results", str(results))
+    assert "0 runs to do" in again
+    doc = tmp_path / "page.md"
+    doc.write_text("before\n<!-- grid:begin -->\nold\n<!-- grid:end -->\nafter\n")
+    grid("report", "--include-quick", "--results", str(results), "--images", str(tmp_path / "images"), "--doc", str(doc))
+    page = doc.read_text()
+    assert page.startswith("before\n") and page.endswith("after\n") and "old" not in page
+    assert "| CartPole-v1 | 1 demo, every 20th step |" in page and "SQIL" in page
+    assert (tmp_path / "images" / "offline_report.png").stat().st_size > 1000
+    assert (tmp_path / "images" / "online_curves.png").stat().st_size > 1000
+    assert (tmp_path / "grid_checks.md").read_text().count("| CartPole-v1 | report | 1 |") == 1

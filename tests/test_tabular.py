@@ -1,0 +1,60 @@
+"""The tabular solvers: soft value iteration on a hand-solved MDP, IQ-Learn and MaxEnt IRL recovering rewards."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sb3_iq.envs.grid_world import GridWorld
+from sb3_iq.tabular import TabularMDP, empirical_occupancy, iq_learn, maxent_irl, occupancy, soft_value_iteration
+
+
+def two_states() -> tuple[TabularMDP, np.ndarray]:
+    """s0 --a0 (r=1)--> s0, s0 --a1 (r=0)--> s1; s1 --any (r=0)--> s1. gamma = 0.5."""
+    P = np.zeros((2, 2, 2))
+    P[0, 0, 0] = P[0, 1, 1] = P[1, 0, 1] = P[1, 1, 1] = 1.0
+    R = np.array([[1.0, 0.0], [0.0, 0.0]])
+    return TabularMDP(P, np.array([1.0, 0.0]), 0.5), R
+
+
+def test_soft_value_iteration_by_hand():
+    mdp, R = two_states()
+    Q, V, pi = soft_value_iteration(mdp, R, alpha=1.0)
+    # s1: V1 = log(e^{0.5 V1} + e^{0.5 V1}) = log 2 + 0.5 V1 -> V1 = 2 log 2
+    v1 = 2 * np.log(2)
+    assert V[1] == pytest.approx(v1)
+    # s0: Q(a0) = 1 + 0.5 V0, Q(a1) = 0.5 V1; V0 = log(e^{Q(a0)} + e^{Q(a1)}), solved by fixed point
+    v0 = 0.0
+    for _ in range(200):
+        v0 = np.log(np.exp(1 + 0.5 * v0) + np.exp(0.5 * v1))
+    assert V[0] == pytest.approx(v0)
+    assert Q[0, 0] == pytest.approx(1 + 0.5 * v0) and pi[0].sum() == pytest.approx(1.0)
+    rho = occupancy(mdp, pi)
+    assert rho.sum() == pytest.approx(1.0) and rho[0].sum() >= 0.5  # (1 - gamma) of the mass on s0 at t = 0
+
+
+def test_tabular_iq_learn_imitates_the_expert_on_the_hand_solved_mdp():
+    mdp, R = two_states()
+    _, _, expert = soft_value_iteration(mdp, R, alpha=0.1)  # nearly greedy: a0 in s0
+    rho_e = occupancy(mdp, expert)
+    Q, reward = iq_learn(mdp, rho_e, alpha=0.1, iterations=3000)
+    assert Q[0, 0] > Q[0, 1]  # the learned policy takes a0 in s0, as the expert
+    assert reward[0, 0] > reward[0, 1]  # and the recovered reward ranks the actions as the true one
+
+
+def test_maxent_irl_recovers_a_known_reward_on_a_tiny_grid():
+    rewards = np.zeros((3, 3))
+    rewards[2, 2] = 1.0
+    grid = GridWorld(size=3, slip=0.0, rewards=rewards)
+    P, R, p0 = grid.transition_model()
+    mdp = TabularMDP(P, p0, 0.8)
+    _, _, expert = soft_value_iteration(mdp, R, alpha=0.2)
+    recovered = maxent_irl(mdp, occupancy(mdp, expert), alpha=0.2, iterations=300)
+    assert np.argmax(recovered) == 8  # the goal cell
+    assert np.corrcoef(recovered, rewards.reshape(-1))[0, 1] > 0.8
+
+
+def test_empirical_occupancy_weights_visits_by_discount():
+    mdp, _ = two_states()
+    rho = empirical_occupancy(mdp, np.array([0, 0, 1]), np.array([0, 0, 1]), np.array([0, 1, 2]))
+    np.testing.assert_allclose(rho, np.array([[1 + 0.5, 0], [0, 0.25]]) / 1.75)
