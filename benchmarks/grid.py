@@ -77,6 +77,7 @@ class Cell:
     :param split: ``"tune"`` (settings were chosen on these demos) or ``"report"`` (an independent expert's)
     :param config: ``"yaml"`` (the env's entry of ``hyperparams/iq.yml``, less its demo keys) or ``"defaults"``
     :param jitter: one random transition per window of ``subsample`` instead of the first
+    :param state_only: the demos' actions are dropped (state-only imitation, Eq. 16; online only)
     """
 
     env_id: str
@@ -88,6 +89,7 @@ class Cell:
     split: str
     config: str = "yaml"
     jitter: bool = False
+    state_only: bool = False
 
     @property
     def eval_every(self) -> int:
@@ -114,6 +116,14 @@ PENDULUM = [
     Cell("Pendulum-v1", "Pendulum-v1_td3", 3, 1, True, 20_000, "report"),
 ]
 MUJOCO = [Cell(env, f"{env}_sac-s1", 1, 1, True, 300_000, "report") for env in ("Hopper-v5", "HalfCheetah-v5", "Walker2d-v5")]
+#: Table 8 of the paper: imitation from the expert's states alone (online, whole demos, library defaults)
+STATE_ONLY = [
+    Cell("CartPole-v1", "CartPole-v1_ppo-s1", n, 1, True, 50_000, "report", config="defaults", state_only=True)
+    for n in (1, 10)
+] + [
+    Cell("LunarLander-v3", "LunarLander-v3_ppo-s1", n, 1, True, 300_000, "report", config="defaults", state_only=True)
+    for n in (1, 10)
+]
 UNLISTED = [
     Cell(env, env, n, 1, True, 100_000, "report", config="defaults")
     for env in ("InvertedDoublePendulum-v5", "MountainCarContinuous-v0")
@@ -128,6 +138,7 @@ SUITES: dict[str, tuple[list[Cell], tuple[str, ...]]] = {
     "online-report": ([c for c in PENDULUM if c.split == "report"], ("iq", "sqil", "bc", "gail")),
     "mujoco-report": (MUJOCO, ("iq", "sqil", "bc")),
     "unlisted-report": (UNLISTED, ("iq", "bc", "sqil")),
+    "state-only": (STATE_ONLY, ("iq",)),
 }
 
 #: The paper's figures for a cell (IQ chi^2, BC), by (env, demos): Fig. 2 offline (read off the plot), Table 3 online.
@@ -293,7 +304,14 @@ def train(
 
 
 def run_one(
-    cell: Cell, method: str, variant: str, overrides: dict[str, Any], seed: int, quick: bool, holdout: bool = False
+    cell: Cell,
+    method: str,
+    variant: str,
+    overrides: dict[str, Any],
+    seed: int,
+    quick: bool,
+    holdout: bool = False,
+    save_models: str | None = None,
 ) -> dict[str, Any]:
     th.set_num_threads(1)
     budget = budget_of(cell, quick)
@@ -310,6 +328,8 @@ def run_one(
     start = time.perf_counter()
     model = train(cell, method, settings, seed, budget, curve, every, selection)
     train_seconds = time.perf_counter() - start
+    if save_models is not None and hasattr(model, "save"):
+        model.save(Path(save_models) / f"{cell.demos}_{cell.n_demos}_{method}_{variant}_seed{seed}.zip")
     if not curve.points or curve.points[-1][0] != budget:
         curve(model, budget)
     final_env = make_vec_env(cell.env_id, n_envs=10, seed=20_000 + seed)
@@ -365,7 +385,7 @@ def run_one(
 
 
 def run_key(row: dict[str, Any]) -> tuple[Any, ...]:
-    cell = tuple(row[field.name] for field in dataclasses.fields(Cell))
+    cell = tuple(row.get(field.name, field.default) for field in dataclasses.fields(Cell))
     return (*cell, row["method"], row["variant"], row["seed"], row.get("quick", False))
 
 
@@ -413,13 +433,19 @@ def command_run(args: argparse.Namespace) -> None:
             if method in ("sqil", "gail") and not cell.online:
                 continue
             for seed in args.seeds if args.seeds is not None else seeds_of(cell):
+                if method != "iq" and cell.state_only:
+                    continue  # the baselines need the expert's actions
                 probe = {**dataclasses.asdict(cell), "method": method, "variant": variant, "seed": seed, "quick": args.quick}
                 if run_key(probe) not in done:
                     todo.append((cell, method, seed))
     print(f"{args.suite}: {len(todo)} runs to do ({len(done)} rows already in {results.name})")
     with ProcessPoolExecutor(max_workers=args.jobs) as pool, tqdm(total=len(todo), desc=args.suite, unit="run") as bar:
         futures = {
-            pool.submit(run_one, cell, method, variant, overrides, seed, args.quick, args.holdout): (cell, method, seed)
+            pool.submit(run_one, cell, method, variant, overrides, seed, args.quick, args.holdout, args.save_models): (
+                cell,
+                method,
+                seed,
+            )
             for cell, method, seed in todo
         }
         for future in as_completed(futures):
@@ -467,6 +493,7 @@ def main() -> None:
     )
     run.add_argument("--quick", action="store_true", help="tiny budgets and evaluations (a smoke test of the grid)")
     run.add_argument("--results", default=str(RESULTS), help="the results file")
+    run.add_argument("--save-models", default=None, metavar="DIR", help="also save each run's final model in DIR")
     report = commands.add_parser("report", help="tables and plots from the results file")
     report.add_argument("--results", default=str(RESULTS))
     report.add_argument("--images", default=str(REPO / "docs" / "images"))

@@ -37,7 +37,7 @@ BEGIN, END = "<!-- grid:begin -->", "<!-- grid:end -->"
 
 def cell_key(row: dict[str, Any]) -> tuple[Any, ...]:
     return (row["env_id"], row["split"], row["demos"], row["n_demos"], row["subsample"], row["online"], row["budget"],
-            row["config"], row["jitter"])  # fmt: skip
+            row["config"], row["jitter"], row.get("state_only", False))  # fmt: skip
 
 
 def sort_key(key: tuple[Any, ...]) -> tuple[Any, ...]:
@@ -77,8 +77,10 @@ def stats(runs: list[dict[str, Any]]) -> dict[str, float]:
 
 
 def describe(key: tuple[Any, ...]) -> str:
-    env, _, demos, n_demos, subsample, online, budget, config, jitter = key
+    env, _, demos, n_demos, subsample, online, budget, config, jitter, state_only = key
     stride = "whole" if subsample == 1 else f"every {subsample}th step" + (" (jittered)" if jitter else "")
+    if state_only:
+        stride += ", states only"
     mode = f"online, {budget // 1000}k env steps" if online else f"offline, {budget // 1000}k updates"
     settings = "library defaults" if config == "defaults" else "hyperparams/iq.yml"
     return f"{env} | {n_demos} {'demo' if n_demos == 1 else 'demos'}, {stride} | {mode}, {settings} | `{demos}`"

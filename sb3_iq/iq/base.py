@@ -141,7 +141,8 @@ class IQLearn(OffPolicyAlgorithm):
     :param target_entropy: entropy kept when ``ent_coef`` is learned; ``"auto"`` is -dim(A) for Box
         actions and 0.5 log|A| for discrete ones
     :param divergence: the statistical distance (``phi``): ``chi2``, ``tv``, ``w1``, ``hellinger``, ``js``,
-        ``kl`` (forward), ``reverse_kl`` (unbiased, Appendix C.3) or ``reverse_kl_dv`` (Donsker-Varadhan)
+        ``kl`` (forward), ``reverse_kl`` (unbiased, Appendix C.3), ``reverse_kl_original`` (Table 4's form) or
+        ``reverse_kl_dv`` (Donsker-Varadhan)
     :param alpha_chi: the chi^2 scale alpha (Appendix B.1): regulariser r^2 / (4 alpha)
     :param value_term: estimator of ``(1 - gamma) E_{p0}[V(s0)]``: ``"mixture"`` (half agent, half expert
         transitions), ``"expert"`` (expert transitions), ``"v0"`` (the expert trajectories' initial states,

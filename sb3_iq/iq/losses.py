@@ -19,9 +19,19 @@ from typing import Literal
 
 import torch as th
 
-Divergence = Literal["chi2", "tv", "w1", "hellinger", "js", "kl", "reverse_kl", "reverse_kl_dv"]
+Divergence = Literal["chi2", "tv", "w1", "hellinger", "js", "kl", "reverse_kl", "reverse_kl_original", "reverse_kl_dv"]
 ValueTerm = Literal["mixture", "expert", "v0", "v0_expert"]
-DIVERGENCES: tuple[str, ...] = ("chi2", "tv", "w1", "hellinger", "js", "kl", "reverse_kl", "reverse_kl_dv")
+DIVERGENCES: tuple[str, ...] = (
+    "chi2",
+    "tv",
+    "w1",
+    "hellinger",
+    "js",
+    "kl",
+    "reverse_kl",
+    "reverse_kl_original",
+    "reverse_kl_dv",
+)
 VALUE_TERMS: tuple[str, ...] = ("mixture", "expert", "v0", "v0_expert")
 
 # Hellinger, Jensen-Shannon and forward KL have a phi that is only finite on part of the real line
@@ -85,7 +95,8 @@ def phi(x: th.Tensor, divergence: str, alpha_chi: float = 0.5) -> th.Tensor:
     ``reverse_kl_dv`` is a batch-level form and is handled by :func:`expert_term`, not here.
 
     :param x: implicit rewards, any shape
-    :param divergence: one of ``chi2``, ``tv``, ``w1``, ``hellinger``, ``js``, ``kl``, ``reverse_kl``
+    :param divergence: one of ``chi2``, ``tv``, ``w1``, ``hellinger``, ``js``, ``kl``, ``reverse_kl``,
+        ``reverse_kl_original``
     :param alpha_chi: the chi^2 scale alpha of Appendix B.1 (``f(x) = alpha (x - 1)^2``)
     :return: phi(x), same shape as ``x``
     """
@@ -121,6 +132,13 @@ def phi(x: th.Tensor, divergence: str, alpha_chi: float = 0.5) -> th.Tensor:
         threshold = -math.log(MAX_PHI_SLOPE)
         safe = th.clamp(x, min=threshold)
         return _tangent_continued(x, threshold, 1.0 - MAX_PHI_SLOPE, MAX_PHI_SLOPE, 1.0 - th.exp(-safe))
+    if divergence == "reverse_kl_original":
+        # Table 4's reverse KL, f(t) = t log t: f*(u) = e^{u - 1} and phi(x) = -e^{-(x + 1)} (the "original" form that
+        # Appendix C.3 finds worse than the unbiased 1 - e^{-x}); continued by its tangent where its slope reaches
+        # MAX_PHI_SLOPE.
+        threshold = -math.log(MAX_PHI_SLOPE) - 1.0
+        safe = th.clamp(x, min=threshold)
+        return _tangent_continued(x, threshold, -MAX_PHI_SLOPE, MAX_PHI_SLOPE, -th.exp(-(safe + 1.0)))
     raise ValueError(f"Unknown divergence {divergence!r}: expected one of {DIVERGENCES}")
 
 

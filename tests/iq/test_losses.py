@@ -46,13 +46,15 @@ def test_implicit_reward_masks_only_terminal_next_states():
         ("kl", math.e, 2.0),
         ("reverse_kl", 0.0, 0.0),  # 1 - e^0
         ("reverse_kl", 1.0, 1.0 - math.exp(-1.0)),
+        ("reverse_kl_original", 0.0, -math.exp(-1.0)),  # -e^{-(x + 1)}
+        ("reverse_kl_original", 1.0, -math.exp(-2.0)),
     ],
 )
 def test_phi_on_its_domain(divergence, x, expected):
     assert losses.phi(t(x), divergence, alpha_chi=0.5).item() == pytest.approx(expected)
 
 
-@pytest.mark.parametrize("divergence", ["hellinger", "js", "kl", "reverse_kl"])
+@pytest.mark.parametrize("divergence", ["hellinger", "js", "kl", "reverse_kl", "reverse_kl_original"])
 def test_phi_is_continued_by_its_tangent_outside_the_domain(divergence):
     x = th.linspace(-5.0, 3.0, 801, dtype=th.float64, requires_grad=True)
     values = losses.phi(x, divergence)

@@ -65,6 +65,7 @@ def test_learns_runs_and_predicts(discrete, kind, online):
         dict(divergence="js"),
         dict(divergence="kl"),
         dict(divergence="reverse_kl"),
+        dict(divergence="reverse_kl_original"),
         dict(divergence="reverse_kl_dv"),
         dict(value_term="v0"),
         dict(value_term="v0_expert"),

@@ -1,0 +1,290 @@
+"""IQ-Learn as inverse RL, checked against the paper's appendix: the experiments of ``docs/irl.md``.
+
+Each subcommand appends JSON lines to ``benchmarks/results/irl.jsonl`` (skipping what is already there) and
+``report`` writes the tables into ``docs/irl.md`` and the plots into ``docs/images/``:
+
+- ``loop``: the Loop MDP (Appendix E.1, Table 9): BC, SQIL and online IQ-Learn from one expert trajectory that never
+  visits s2 (recorded with p = 0), evaluated with p = 0.5;
+- ``gridworld``: tabular IQ-Learn against Maximum-Entropy IRL on ``sb3_iq/GridWorld-v0`` (Appendix D.3): recovered
+  rewards, their correlation with the true reward, wall time;
+- ``transfer``: reward transfer: PPO (CartPole) and SAC (Pendulum) trained from scratch on a trained IQ-Learn model's
+  recovered reward (``RecoveredRewardWrapper``), scored on the true reward, beside the same algorithm on the true reward;
+- ``correlation``: Pearson correlation of per-episode sums of recovered and true reward over episodes of a spread of
+  policies (checkpoints of an RL run, from random to expert; Table 7);
+- ``pointmaze``: state-only IQ-Learn on ``sb3_iq/PointMaze-v0`` and its state reward over the maze (Fig. 5);
+- ``shifted``: LunarLander with the start moved to the top-left (Appendix F.1.1), offline and online, 10 demos.
+
+Usage::
+
+    python benchmarks/irl.py loop --seeds 0 1 2 3 4
+    python benchmarks/irl.py gridworld
+    python benchmarks/irl.py transfer --seeds 0 1 2
+    python benchmarks/irl.py report
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from baselines import BC
+from provenance import provenance
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.callbacks import CheckpointCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.evaluation import evaluate_policy
+
+import sb3_iq  # noqa: F401  (registers the sb3_iq/ envs)
+from sb3_iq import SQIL, ExpertData, IQLearn, RecoveredRewardWrapper, expert_data_path
+from sb3_iq.envs.grid_world import GridWorld
+from sb3_iq.envs.loop_mdp import LoopMDP
+from sb3_iq.envs.loop_mdp import expert_action as loop_expert
+from sb3_iq.envs.point_maze import PointMaze
+from sb3_iq.envs.point_maze import expert_action as maze_expert
+from sb3_iq.irl import episode_sums
+from sb3_iq.tabular import TabularMDP, empirical_occupancy, iq_learn, maxent_irl, soft_value_iteration
+
+RESULTS = Path(__file__).resolve().parent / "results" / "irl.jsonl"
+MODELS = Path(__file__).resolve().parents[1] / "logs" / "irl"
+IMAGES = Path(__file__).resolve().parents[1] / "docs" / "images"
+
+
+def done(experiment: str, **key: Any) -> bool:
+    if not RESULTS.exists():
+        return False
+    for line in RESULTS.read_text().splitlines():
+        row = json.loads(line)
+        if row["experiment"] == experiment and all(row.get(k) == v for k, v in key.items()):
+            return True
+    return False
+
+
+def record(row: dict[str, Any]) -> None:
+    row = {**row, **provenance()}
+    print(json.dumps({k: v for k, v in row.items() if k not in ("reward_map", "sums", "rewards")}), flush=True)
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    with RESULTS.open("a") as out:
+        out.write(json.dumps(row) + "\n")
+
+
+class ScriptedPolicy:
+    """SB3's ``predict`` protocol around a function of one observation."""
+
+    def __init__(self, act: Any) -> None:
+        self.act = act
+
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True):
+        return np.stack([self.act(obs) for obs in np.asarray(observation)]), state
+
+
+# ------------------------------------------------------------------ the Loop MDP
+
+
+def loop(seeds: list[int]) -> None:
+    # One expert trajectory that never visits s2: recorded where a1 in s0 always leads to s1 (p = 0)
+    expert = ScriptedPolicy(lambda obs: loop_expert(int(np.argmax(obs))))
+    demo = ExpertData.collect(expert, LoopMDP(p=0.0), n_episodes=1, seed=0)
+    assert not np.any(np.asarray(demo.obs)[:, 2]), "the demo must not visit s2"
+    for seed in seeds:
+        for method in ("bc", "sqil", "iq"):
+            if done("loop", method=method, seed=seed):
+                continue
+            th.manual_seed(seed)
+            env = gym.wrappers.TimeLimit(LoopMDP(p=0.5), 100)
+            if method == "bc":
+                model: Any = BC(env.observation_space, env.action_space, [64, 64], th.nn.ELU, 1e-3, seed).learn(demo, 2000, 32)
+            else:
+                algo = SQIL if method == "sqil" else IQLearn
+                model = algo("MlpPolicy", env, expert_data=demo, learning_starts=200, seed=seed)
+                model.learn(10_000)
+            eval_env = make_vec_env(lambda: LoopMDP(p=0.5), n_envs=5, seed=1000 + seed)
+            mean, std = evaluate_policy(model, eval_env, n_eval_episodes=20, deterministic=True)
+            probe = np.eye(3, dtype=np.float32)
+            actions, _ = model.predict(probe, deterministic=True)
+            record(dict(experiment="loop", method=method, seed=seed, mean_return=float(mean), std_return=float(std),
+                        action_in_s2=int(actions[2]), demo_steps=len(demo)))  # fmt: skip
+
+
+# ------------------------------------------------------------------ tabular IQ-Learn against MaxEnt IRL
+
+
+def gridworld(seeds: list[int]) -> None:
+    grid = GridWorld(size=6, slip=0.1)
+    P, R, p0 = grid.transition_model()
+    mdp = TabularMDP(P, p0, 0.9)
+    _, _, expert_policy = soft_value_iteration(mdp, R, alpha=0.1)
+    for seed in seeds:
+        if done("gridworld", seed=seed):
+            continue
+        # 20 expert episodes of 30 steps, from the env itself
+        env = GridWorld(size=6, slip=0.1)
+        rng = np.random.default_rng(seed)
+        states, actions, steps = [], [], []
+        for episode in range(20):
+            env.reset(seed=seed * 100 + episode)
+            for t in range(30):
+                a = int(rng.choice(5, p=expert_policy[env.cell]))
+                states.append(env.cell), actions.append(a), steps.append(t)
+                env.step(a)
+        rho_e = empirical_occupancy(mdp, np.array(states), np.array(actions), np.array(steps))
+        start = time.perf_counter()
+        _, iq_reward = iq_learn(mdp, rho_e, alpha=0.1, alpha_chi=0.5, learning_rate=0.05, iterations=3000)
+        iq_seconds = time.perf_counter() - start
+        start = time.perf_counter()
+        maxent_reward = maxent_irl(mdp, rho_e, alpha=0.1, learning_rate=0.5, iterations=300)
+        maxent_seconds = time.perf_counter() - start
+        # rewards of states, under the expert's policy: the true one (of the cells entered) and IQ-Learn's r(s, a)
+        true_state = (expert_policy * R).sum(axis=1)
+        iq_state = (expert_policy * iq_reward).sum(axis=1)
+        record(dict(
+            experiment="gridworld", seed=seed,
+            iq_correlation=float(np.corrcoef(iq_state, true_state)[0, 1]),
+            maxent_correlation=float(np.corrcoef(maxent_reward, true_state)[0, 1]),
+            iq_maxent_correlation=float(np.corrcoef(iq_state, maxent_reward)[0, 1]),
+            iq_seconds=round(iq_seconds, 3), maxent_seconds=round(maxent_seconds, 3),
+            rewards=dict(true=true_state.tolist(), iq=iq_state.tolist(), maxent=maxent_reward.tolist()),
+        ))  # fmt: skip
+
+
+# ------------------------------------------------------------------ reward transfer and correlation
+
+TRANSFER = {
+    # env -> (demos, n demos, IQ-Learn kwargs, budget of IQ-Learn, RL algorithm, its kwargs, its budget)
+    "CartPole-v1": ("CartPole-v1_ppo-s1", 10, dict(learning_starts=1000), 50_000, PPO, dict(), 100_000),
+    "Pendulum-v1": ("Pendulum-v1_td3", 3, dict(gradient_steps=2, actor_learning_rate=3e-4), 20_000, SAC, dict(), 20_000),
+}
+
+
+def trained_iq(env_id: str, seed: int) -> IQLearn:
+    """An online IQ-Learn model of ``env_id`` (trained once, kept in logs/irl/)."""
+    demos, n_demos, kwargs, budget, *_ = TRANSFER[env_id]
+    path = MODELS / f"iq_{env_id}_seed{seed}.zip"
+    if path.exists():
+        return IQLearn.load(path)
+    data = ExpertData.load(expert_data_path(demos), n_trajectories=n_demos, seed=seed)
+    model = IQLearn("MlpPolicy", env_id, expert_data=data, seed=seed, **kwargs)
+    model.learn(budget)
+    model.save(path)
+    return model
+
+
+def transfer(seeds: list[int]) -> None:
+    for env_id, (_, _, _, _, algo, kwargs, budget) in TRANSFER.items():
+        for seed in seeds:
+            for reward in ("recovered", "true"):
+                if done("transfer", env=env_id, reward=reward, seed=seed):
+                    continue
+                env: gym.Env = gym.make(env_id)
+                if reward == "recovered":
+                    env = RecoveredRewardWrapper(env, trained_iq(env_id, seed))
+                learner = algo("MlpPolicy", env, seed=seed, **kwargs)
+                start = time.perf_counter()
+                learner.learn(budget)
+                eval_env = make_vec_env(env_id, n_envs=10, seed=5000 + seed)  # the true reward
+                mean, std = evaluate_policy(learner, eval_env, n_eval_episodes=50, deterministic=True)
+                seconds = round(time.perf_counter() - start, 1)
+                record(dict(experiment="transfer", env=env_id, reward=reward, seed=seed, algo=algo.__name__, budget=budget,
+                            mean_return=float(mean), std_return=float(std), seconds=seconds))  # fmt: skip
+
+
+def correlation(seeds: list[int]) -> None:
+    for env_id, (_, _, _, _, algo, kwargs, budget) in TRANSFER.items():
+        for seed in seeds:
+            if done("correlation", env=env_id, seed=seed):
+                continue
+            model = trained_iq(env_id, seed)
+            # a spread of policies: checkpoints of an RL run on the true reward, and the random policy
+            folder = MODELS / f"checkpoints_{env_id}_seed{seed}"
+            if not any(folder.glob("*.zip")):
+                learner = algo("MlpPolicy", env_id, seed=100 + seed, **kwargs)
+                learner.learn(budget, callback=CheckpointCallback(budget // 10, str(folder), name_prefix="rl"))
+            policies: list[Any] = [algo.load(path) for path in sorted(folder.glob("*.zip"))]
+            action_space = gym.make(env_id).action_space
+            action_space.seed(seed)
+            policies.append(ScriptedPolicy(lambda _, space=action_space: space.sample()))
+            recovered, true = [], []
+            for i, policy in enumerate(policies):
+                episodes = ExpertData.collect(
+                    policy, gym.make(env_id), n_episodes=5, deterministic=False, seed=seed * 1000 + i
+                )
+                r, t = episode_sums(model, episodes)
+                recovered += r.tolist()
+                true += t.tolist()
+            record(dict(experiment="correlation", env=env_id, seed=seed, pearson=float(np.corrcoef(recovered, true)[0, 1]),
+                        n_policies=len(policies), sums=dict(recovered=recovered, true=true)))  # fmt: skip
+
+
+# ------------------------------------------------------------------ state-only rewards in a maze
+
+
+def pointmaze(seeds: list[int]) -> None:
+    expert = ScriptedPolicy(maze_expert)
+    demos = ExpertData.collect(expert, PointMaze(), n_episodes=10, seed=0).without_actions()
+    for seed in seeds:
+        if done("pointmaze", seed=seed):
+            continue
+        model = IQLearn(
+            "MlpPolicy", gym.wrappers.TimeLimit(PointMaze(), 60), expert_data=demos, learning_starts=1000, seed=seed
+        )
+        model.learn(30_000)
+        mean, _ = evaluate_policy(model, make_vec_env(lambda: PointMaze(), n_envs=5, seed=seed), n_eval_episodes=20)
+        expert_mean, _ = evaluate_policy(expert, make_vec_env(lambda: PointMaze(), n_envs=5, seed=seed), n_eval_episodes=20)
+        # the state reward over the maze: r(s, s) (staying put), from the states alone
+        xs = np.linspace(-0.95, 0.95, 39)
+        grid = np.array([[x, y] for y in xs for x in xs], dtype=np.float32)
+        rewards = model.recover_reward(grid, None, grid)
+        record(dict(experiment="pointmaze", seed=seed, mean_return=float(mean), expert_return=float(expert_mean),
+                    reward_map=rewards.reshape(len(xs), len(xs)).tolist(), axis=xs.tolist()))  # fmt: skip
+
+
+# ------------------------------------------------------------------ initial-state shift
+
+
+def shifted(seeds: list[int]) -> None:
+    data = "LunarLander-v3_ppo-s1"
+    for seed in seeds:
+        demos = ExpertData.load(expert_data_path(data), n_trajectories=10, seed=seed)
+        for mode in ("offline", "online"):
+            if done("shifted", mode=mode, seed=seed):
+                continue
+            env = gym.make("sb3_iq/LunarLanderShifted-v0")
+            if mode == "offline":
+                model = IQLearn("MlpPolicy", env, expert_data=demos.subsample(5), online=False, seed=seed,
+                                policy_kwargs=dict(net_arch=[64, 64]))  # fmt: skip
+                model.learn(100_000)
+            else:
+                model = IQLearn("MlpPolicy", env, expert_data=demos, seed=seed)
+                model.learn(300_000)
+            eval_env = make_vec_env("sb3_iq/LunarLanderShifted-v0", n_envs=10, seed=7000 + seed)
+            mean, std = evaluate_policy(model, eval_env, n_eval_episodes=50, deterministic=True)
+            unshifted = make_vec_env("LunarLander-v3", n_envs=10, seed=7000 + seed)
+            plain, _ = evaluate_policy(model, unshifted, n_eval_episodes=50, deterministic=True)
+            record(dict(experiment="shifted", mode=mode, seed=seed, mean_return=float(mean), std_return=float(std),
+                        unshifted_return=float(plain)))  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument(
+        "experiment", choices=["loop", "gridworld", "transfer", "correlation", "pointmaze", "shifted", "report"]
+    )
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    args = parser.parse_args()
+    th.set_num_threads(1)
+    MODELS.mkdir(parents=True, exist_ok=True)
+    if args.experiment == "report":
+        from irl_report import report
+
+        report(RESULTS, IMAGES)
+        return
+    globals()[args.experiment](args.seeds)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,214 @@
+"""Tables and plots of ``benchmarks/irl.py`` and the state-only and ablation cells of the grid, into ``docs/irl.md``.
+
+Made from ``benchmarks/results/irl.jsonl`` and ``benchmarks/results/grid.jsonl`` alone; the block between
+``<!-- irl:begin -->`` and ``<!-- irl:end -->`` of ``docs/irl.md`` is rewritten, the plots go to ``docs/images/``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "irl.md"
+GRID = Path(__file__).resolve().parent / "results" / "grid.jsonl"
+BEGIN, END = "<!-- irl:begin -->", "<!-- irl:end -->"
+
+
+def _rows(path: Path) -> list[dict[str, Any]]:
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.exists() else []
+
+
+def _mean_std(values: list[float]) -> str:
+    return f"{np.mean(values):.1f} +- {np.std(values):.1f}" if values else "-"
+
+
+def loop_table(rows: list[dict[str, Any]]) -> list[str]:
+    runs = [r for r in rows if r["experiment"] == "loop"]
+    if not runs:
+        return []
+    lines = ["| method | return over 20 episodes (mean +- std over seeds) | action in s2 (per seed) | seeds | paper |",
+             "|---|---|---|---|---|"]  # fmt: skip
+    paper = {"bc": "54 +- 5", "sqil": "100 +- 0", "iq": "100 +- 0"}
+    names = {"bc": "BC", "sqil": "SQIL", "iq": "IQ-Learn (online, chi^2)"}
+    for method in ("bc", "sqil", "iq"):
+        ms = [r for r in runs if r["method"] == method]
+        if ms:
+            actions = ", ".join(f"a{r['action_in_s2']}" for r in sorted(ms, key=lambda r: r["seed"]))
+            lines.append(
+                f"| {names[method]} | {_mean_std([r['mean_return'] for r in ms])} | {actions} | {len(ms)} | {paper[method]} |"
+            )
+    return lines
+
+
+def gridworld_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
+    runs = [r for r in rows if r["experiment"] == "gridworld"]
+    if not runs:
+        return []
+    lines = ["| method | correlation with the true reward | seconds | seeds |", "|---|---|---|---|"]
+    lines.append(f"| tabular IQ-Learn | {np.mean([r['iq_correlation'] for r in runs]):.2f} | "
+                 f"{np.mean([r['iq_seconds'] for r in runs]):.2f} | {len(runs)} |")  # fmt: skip
+    lines.append(f"| MaxEnt IRL | {np.mean([r['maxent_correlation'] for r in runs]):.2f} | "
+                 f"{np.mean([r['maxent_seconds'] for r in runs]):.2f} | {len(runs)} |")  # fmt: skip
+    lines.append(f"| (IQ-Learn against MaxEnt) | {np.mean([r['iq_maxent_correlation'] for r in runs]):.2f} | | |")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    first = runs[0]["rewards"]
+    size = round(len(first["true"]) ** 0.5)
+    fig, axes = plt.subplots(1, 3, figsize=(10, 3.2))
+    for ax, (name, title) in zip(axes, (("true", "true reward"), ("iq", "IQ-Learn"), ("maxent", "MaxEnt IRL")), strict=True):
+        image = ax.imshow(np.array(first[name]).reshape(size, size), cmap="viridis")
+        ax.set_title(title)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        fig.colorbar(image, ax=ax, fraction=0.046)
+    fig.tight_layout()
+    fig.savefig(images / "irl_gridworld.png", dpi=110)
+    plt.close(fig)
+    return [*lines, "", "![Grid world rewards](images/irl_gridworld.png)"]
+
+
+def transfer_table(rows: list[dict[str, Any]]) -> list[str]:
+    runs = [r for r in rows if r["experiment"] == "transfer"]
+    if not runs:
+        return []
+    lines = ["| env | algorithm, budget | trained on the recovered reward | trained on the true reward | seeds |",
+             "|---|---|---|---|---|"]  # fmt: skip
+    for env in sorted({r["env"] for r in runs}):
+        rec = [r["mean_return"] for r in runs if r["env"] == env and r["reward"] == "recovered"]
+        true = [r["mean_return"] for r in runs if r["env"] == env and r["reward"] == "true"]
+        first = next(r for r in runs if r["env"] == env)
+        lines.append(
+            f"| {env} | {first['algo']}, {first['budget']:,} steps | {_mean_std(rec)} | {_mean_std(true)} | {len(rec)} |"
+        )
+    return lines
+
+
+def correlation_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
+    runs = [r for r in rows if r["experiment"] == "correlation"]
+    if not runs:
+        return []
+    paper = {"CartPole-v1": "0.99", "LunarLander-v3": "0.92", "Hopper-v5": "0.99", "HalfCheetah-v5": "0.86"}
+    lines = ["| env | Pearson correlation (per seed) | policies x episodes | paper |", "|---|---|---|---|"]
+    by_env: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for r in runs:
+        by_env[r["env"]].append(r)
+    for env, rs in sorted(by_env.items()):
+        per_seed = ", ".join(f"{r['pearson']:.2f}" for r in sorted(rs, key=lambda r: r["seed"]))
+        mean = np.mean([r["pearson"] for r in rs])
+        lines.append(f"| {env} | {mean:.2f} ({per_seed}) | {rs[0]['n_policies']} x 5 | {paper.get(env, '-')} |")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(by_env), figsize=(4 * len(by_env), 3.4), squeeze=False)
+    for ax, (env, rs) in zip(axes[0], sorted(by_env.items()), strict=True):
+        sums = rs[0]["sums"]
+        ax.scatter(sums["true"], sums["recovered"], s=10)
+        ax.set_title(f"{env}, seed {rs[0]['seed']}: r = {rs[0]['pearson']:.2f}", fontsize=9)
+        ax.set_xlabel("true return")
+        ax.set_ylabel("recovered return")
+    fig.tight_layout()
+    fig.savefig(images / "irl_correlation.png", dpi=110)
+    plt.close(fig)
+    return [*lines, "", "![Recovered against true returns](images/irl_correlation.png)"]
+
+
+def pointmaze_section(rows: list[dict[str, Any]], images: Path) -> list[str]:
+    runs = [r for r in rows if r["experiment"] == "pointmaze"]
+    if not runs:
+        return []
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    run = runs[0]
+    xs = np.array(run["axis"])
+    fig, ax = plt.subplots(figsize=(4.2, 3.6))
+    image = ax.imshow(np.array(run["reward_map"]), origin="lower", extent=(xs[0], xs[-1], xs[0], xs[-1]), cmap="viridis")
+    ax.plot([0.75, 0.75], [-0.6, 0.7], color="white", linewidth=3)
+    ax.plot([0.5], [0.5], marker="*", color="red", markersize=14)
+    ax.plot([-0.7], [-0.7], marker="o", color="white", markersize=8)
+    ax.set_title("state-only reward r(s, s)")
+    fig.colorbar(image, ax=ax, fraction=0.046)
+    fig.tight_layout()
+    fig.savefig(images / "irl_pointmaze.png", dpi=110)
+    plt.close(fig)
+    returns = ", ".join(f"{r['mean_return']:.1f}" for r in runs)
+    return [f"Final returns of the state-only policy (per seed): {returns}; the scripted expert: {run['expert_return']:.1f}.",
+            "", "![PointMaze state reward](images/irl_pointmaze.png)"]  # fmt: skip
+
+
+def shifted_table(rows: list[dict[str, Any]]) -> list[str]:
+    runs = [r for r in rows if r["experiment"] == "shifted"]
+    if not runs:
+        return []
+    lines = ["| mode | shifted start (mean +- std over seeds) | unshifted start | seeds | paper |", "|---|---|---|---|---|"]
+    for mode, paper in (("offline", "fails to recover"), ("online", "about 250")):
+        rs = [r for r in runs if r["mode"] == mode]
+        if rs:
+            lines.append(f"| {mode} | {_mean_std([r['mean_return'] for r in rs])} | "
+                         f"{_mean_std([r['unshifted_return'] for r in rs])} | {len(rs)} | {paper} |")  # fmt: skip
+    return lines
+
+
+def grid_tables(grid_rows: list[dict[str, Any]]) -> dict[str, list[str]]:
+    """State-only cells (Table 8) and the divergence / gamma ablations, from the benchmark grid's results."""
+    out: dict[str, list[str]] = {}
+    state = [r for r in grid_rows if r.get("state_only") and not r.get("quick")]
+    if state:
+        paper = {("CartPole-v1", 1): "452 +- 50", ("CartPole-v1", 10): "485 +- 25", ("LunarLander-v3", 1): "20 +- 102",
+                 ("LunarLander-v3", 10): "220 +- 69"}  # fmt: skip
+        lines = [
+            "| env | demos | final return | best-of-training | normalised final | seeds | paper |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for key in sorted({(r["env_id"], r["n_demos"], r["budget"]) for r in state}):
+            rs = [r for r in state if (r["env_id"], r["n_demos"], r["budget"]) == key]
+            best, normalised = np.mean([r["best_return"] for r in rs]), np.mean([r["normalised_final"] for r in rs])
+            lines.append(f"| {key[0]} | {key[1]} | {_mean_std([r['final_return'] for r in rs])} | {best:.1f} | "
+                         f"{normalised:.2f} | {len(rs)} | {paper.get(key[:2], '-')} |")  # fmt: skip
+        out["state"] = lines
+    ablation = [r for r in grid_rows if r["variant"].startswith(("divergence=", "gamma=")) and not r.get("quick")]
+    if ablation:
+        lines = ["| env | demos | setting | final return | best-of-training | seeds |", "|---|---|---|---|---|---|"]
+        for key in sorted({(r["env_id"], r["n_demos"], r["split"], r["variant"]) for r in ablation}):
+            rs = [r for r in ablation if (r["env_id"], r["n_demos"], r["split"], r["variant"]) == key]
+            lines.append(f"| {key[0]} ({key[2]} demos) | {key[1]} | {key[3]} | {_mean_std([r['final_return'] for r in rs])} | "
+                         f"{np.mean([r['best_return'] for r in rs]):.1f} | {len(rs)} |")  # fmt: skip
+        out["ablation"] = lines
+    return out
+
+
+def report(results: Path, images: Path) -> None:
+    rows = _rows(results)
+    images.mkdir(parents=True, exist_ok=True)
+    from_grid = grid_tables(_rows(GRID))
+    block: list[str] = []
+    for title, lines in (
+        ("### The Loop MDP (Appendix E.1, Table 9)", loop_table(rows)),
+        ("### Tabular IQ-Learn against Maximum-Entropy IRL (Appendix D.3)", gridworld_table(rows, images)),
+        ("### Reward transfer", transfer_table(rows)),
+        ("### Reward correlation (Table 7)", correlation_table(rows, images)),
+        ("### State-only imitation (Table 8)", from_grid.get("state", [])),
+        ("### State-only rewards in a maze (Fig. 5)", pointmaze_section(rows, images)),
+        ("### Initial-state shift (Appendix F.1.1)", shifted_table(rows)),
+        ("### Ablations (Appendix B.2, C.3, E.2)", from_grid.get("ablation", [])),
+    ):
+        block += [title, "", *(lines or ["Not run yet."]), ""]
+    text = DOC.read_text()
+    head, rest = text.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    DOC.write_text(head + BEGIN + "\n" + "\n".join(block) + END + tail)
+    print(f"wrote {DOC}")
+
+
+__all__ = ["report"]
