@@ -115,7 +115,13 @@ PENDULUM = [
     Cell("Pendulum-v1", "Pendulum-v1", 3, 1, True, 20_000, "tune"),
     Cell("Pendulum-v1", "Pendulum-v1_td3", 3, 1, True, 20_000, "report"),
 ]
-MUJOCO = [Cell(env, f"{env}_sac-s1", 1, 1, True, 300_000, "report") for env in ("Hopper-v5", "HalfCheetah-v5", "Walker2d-v5")]
+#: Hopper's report expert is a second one (the shipped first is weak, 1924); HalfCheetah and Walker2d have one expert
+#: each, on which no setting was chosen.
+MUJOCO = [
+    Cell("Hopper-v5", "Hopper-v5_sac-s1", 1, 1, True, 300_000, "report"),
+    Cell("HalfCheetah-v5", "HalfCheetah-v5", 1, 1, True, 300_000, "report"),
+    Cell("Walker2d-v5", "Walker2d-v5", 1, 1, True, 300_000, "report"),
+]
 #: Table 8 of the paper: imitation from the expert's states alone (online, whole demos, library defaults)
 STATE_ONLY = [
     Cell("CartPole-v1", "CartPole-v1_ppo-s1", n, 1, True, 50_000, "report", config="defaults", state_only=True)
@@ -364,6 +370,11 @@ def run_one(
         },
         seed=seed,
         quick=quick,
+        # what the run was given: the cell's hyperparams/iq.yml entry (as it was then) with the overrides on top
+        settings={
+            key: value if isinstance(value, int | float | str | bool | type(None)) else repr(value)
+            for key, value in settings.items()
+        },
         budget_run=budget,
         final_return=float(final_mean),
         final_std=float(final_std),
