@@ -43,7 +43,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 import sb3_iq  # noqa: F401  (registers the sb3_iq/ envs)
 from sb3_iq import SQIL, ExpertData, IQLearn, RecoveredRewardWrapper, expert_data_path
 from sb3_iq.envs.grid_world import GridWorld
-from sb3_iq.envs.loop_mdp import LoopMDP
+from sb3_iq.envs.loop_mdp import LoopMDP, state_of
 from sb3_iq.envs.loop_mdp import expert_action as loop_expert
 from sb3_iq.envs.point_maze import PointMaze
 from sb3_iq.envs.point_maze import expert_action as maze_expert
@@ -88,7 +88,7 @@ class ScriptedPolicy:
 
 def loop(seeds: list[int]) -> None:
     # One expert trajectory that never visits s2: recorded where a1 in s0 always leads to s1 (p = 0)
-    expert = ScriptedPolicy(lambda obs: loop_expert(int(np.argmax(obs))))
+    expert = ScriptedPolicy(lambda obs: loop_expert(state_of(obs)))
     demo = ExpertData.collect(expert, LoopMDP(p=0.0), n_episodes=1, seed=0)
     assert not np.any(np.asarray(demo.obs)[:, 2]), "the demo must not visit s2"
     for seed in seeds:
@@ -105,7 +105,7 @@ def loop(seeds: list[int]) -> None:
                 model.learn(10_000)
             eval_env = make_vec_env(lambda: LoopMDP(p=0.5), n_envs=5, seed=1000 + seed)
             mean, std = evaluate_policy(model, eval_env, n_eval_episodes=20, deterministic=True)
-            probe = np.eye(3, dtype=np.float32)
+            probe = LoopMDP.OBSERVATIONS
             actions, _ = model.predict(probe, deterministic=True)
             record(dict(experiment="loop", method=method, seed=seed, mean_return=float(mean), std_return=float(std),
                         action_in_s2=int(actions[2]), demo_steps=len(demo)))  # fmt: skip

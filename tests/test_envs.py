@@ -10,6 +10,7 @@ from gymnasium.utils.env_checker import check_env
 import sb3_iq  # noqa: F401  (registers the envs)
 from sb3_iq.envs import ENV_IDS
 from sb3_iq.envs.loop_mdp import expert_action as loop_expert
+from sb3_iq.envs.loop_mdp import state_of
 from sb3_iq.envs.point_maze import expert_action as maze_expert
 
 
@@ -25,14 +26,14 @@ def test_loop_mdp_expert_earns_every_step_and_the_wrong_action_in_s2_earns_nothi
     obs, _ = env.reset(seed=0)
     total, visited, done = 0.0, set(), False
     while not done:
-        state = int(np.argmax(obs))
+        state = state_of(obs)
         visited.add(state)
         obs, reward, terminated, truncated, _ = env.step(loop_expert(state))
         total += reward
         done = terminated or truncated
     assert total == 100.0 and visited == {0, 1, 2}
     P, R = env.unwrapped.transition_model()
-    assert R[2, 0] == 0.0 and P[2, 0, 2] == 1.0 and P[2, 1, 1] == 1.0
+    assert R[2, 0] == 0.0 and P[2, 0, 2] == 0.5 and P[2, 0, 0] == 0.5 and P[2, 1, 1] == 1.0
 
 
 def test_grid_world_model_matches_its_steps():
