@@ -48,7 +48,7 @@ from sb3_iq.envs.loop_mdp import expert_action as loop_expert
 from sb3_iq.envs.point_maze import PointMaze
 from sb3_iq.envs.point_maze import expert_action as maze_expert
 from sb3_iq.irl import episode_sums
-from sb3_iq.tabular import TabularMDP, empirical_occupancy, iq_learn, maxent_irl, soft_value_iteration
+from sb3_iq.tabular import TabularMDP, empirical_occupancy, iq_learn, maxent_irl, occupancy, soft_value_iteration
 
 RESULTS = Path(__file__).resolve().parent / "results" / "irl.jsonl"
 MODELS = Path(__file__).resolve().parents[1] / "logs" / "irl"
@@ -118,37 +118,47 @@ def gridworld(seeds: list[int]) -> None:
     grid = GridWorld(size=6, slip=0.1)
     P, R, p0 = grid.transition_model()
     mdp = TabularMDP(P, p0, 0.9)
-    _, _, expert_policy = soft_value_iteration(mdp, R, alpha=0.1)
-    for seed in seeds:
+    # A soft-optimal expert at temperature 1 (it visits most cells, so that a reward can be told everywhere)
+    _, _, expert_policy = soft_value_iteration(mdp, R, alpha=1.0)
+    cell_reward = grid.rewards.reshape(-1)  # the reward of being in each cell (what entering it earns)
+    expected_reward = (expert_policy * R).sum(axis=1)  # the expert's expected reward in each state
+    # The expert's exact occupancy (the limit of infinitely many demos), then 20 sampled demos per seed
+    for seed in [-1, *seeds]:
         if done("gridworld", seed=seed):
             continue
-        # 20 expert episodes of 30 steps, from the env itself
-        env = GridWorld(size=6, slip=0.1)
-        rng = np.random.default_rng(seed)
-        states, actions, steps = [], [], []
-        for episode in range(20):
-            env.reset(seed=seed * 100 + episode)
-            for t in range(30):
-                a = int(rng.choice(5, p=expert_policy[env.cell]))
-                states.append(env.cell), actions.append(a), steps.append(t)
-                env.step(a)
-        rho_e = empirical_occupancy(mdp, np.array(states), np.array(actions), np.array(steps))
+        if seed == -1:
+            rho_e = occupancy(mdp, expert_policy)
+        else:
+            # 20 expert episodes of 30 steps, sampled from the env
+            env = GridWorld(size=6, slip=0.1)
+            rng = np.random.default_rng(seed)
+            states, actions, steps = [], [], []
+            for episode in range(20):
+                env.reset(seed=seed * 100 + episode)
+                for t in range(30):
+                    a = int(rng.choice(5, p=expert_policy[env.cell]))
+                    states.append(env.cell), actions.append(a), steps.append(t)
+                    env.step(a)
+            rho_e = empirical_occupancy(mdp, np.array(states), np.array(actions), np.array(steps))
         start = time.perf_counter()
-        _, iq_reward = iq_learn(mdp, rho_e, alpha=0.1, alpha_chi=0.5, learning_rate=0.05, iterations=3000)
+        _, iq_reward = iq_learn(mdp, rho_e, alpha=1.0, alpha_chi=0.5, learning_rate=0.1, iterations=1000)
         iq_seconds = time.perf_counter() - start
         start = time.perf_counter()
-        maxent_reward = maxent_irl(mdp, rho_e, alpha=0.1, learning_rate=0.5, iterations=300)
+        maxent_reward = maxent_irl(mdp, rho_e, alpha=1.0, learning_rate=0.5, iterations=200)
         maxent_seconds = time.perf_counter() - start
-        # rewards of states, under the expert's policy: the true one (of the cells entered) and IQ-Learn's r(s, a)
-        true_state = (expert_policy * R).sum(axis=1)
-        iq_state = (expert_policy * iq_reward).sum(axis=1)
+        iq_state = (expert_policy * iq_reward).sum(axis=1)  # IQ-Learn's r(s, a), averaged over the expert's actions
+
+        def corr(a: np.ndarray, b: np.ndarray) -> float:
+            return float(np.corrcoef(a, b)[0, 1])
+
         record(dict(
-            experiment="gridworld", seed=seed,
-            iq_correlation=float(np.corrcoef(iq_state, true_state)[0, 1]),
-            maxent_correlation=float(np.corrcoef(maxent_reward, true_state)[0, 1]),
-            iq_maxent_correlation=float(np.corrcoef(iq_state, maxent_reward)[0, 1]),
+            experiment="gridworld", seed=seed, demos="exact occupancy" if seed == -1 else "20 episodes",
+            iq_correlation=corr(iq_state, cell_reward), maxent_correlation=corr(maxent_reward, cell_reward),
+            iq_correlation_expected=corr(iq_state, expected_reward),
+            maxent_correlation_expected=corr(maxent_reward, expected_reward),
+            iq_maxent_correlation=corr(iq_state, maxent_reward),
             iq_seconds=round(iq_seconds, 3), maxent_seconds=round(maxent_seconds, 3),
-            rewards=dict(true=true_state.tolist(), iq=iq_state.tolist(), maxent=maxent_reward.tolist()),
+            rewards=dict(true=cell_reward.tolist(), iq=iq_state.tolist(), maxent=maxent_reward.tolist()),
         ))  # fmt: skip
 
 

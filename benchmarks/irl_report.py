@@ -48,18 +48,25 @@ def gridworld_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
     runs = [r for r in rows if r["experiment"] == "gridworld"]
     if not runs:
         return []
-    lines = ["| method | correlation with the true reward | seconds | seeds |", "|---|---|---|---|"]
-    lines.append(f"| tabular IQ-Learn | {np.mean([r['iq_correlation'] for r in runs]):.2f} | "
-                 f"{np.mean([r['iq_seconds'] for r in runs]):.2f} | {len(runs)} |")  # fmt: skip
-    lines.append(f"| MaxEnt IRL | {np.mean([r['maxent_correlation'] for r in runs]):.2f} | "
-                 f"{np.mean([r['maxent_seconds'] for r in runs]):.2f} | {len(runs)} |")  # fmt: skip
-    lines.append(f"| (IQ-Learn against MaxEnt) | {np.mean([r['iq_maxent_correlation'] for r in runs]):.2f} | | |")
+    lines = ["| demos | method | correlation with the cells' rewards | with the expert's expected reward | seconds | seeds |",
+             "|---|---|---|---|---|---|"]  # fmt: skip
+    for demos in ("exact occupancy", "20 episodes"):
+        rs = [r for r in runs if r.get("demos", "20 episodes") == demos]
+        if not rs:
+            continue
+        for name, key in (("tabular IQ-Learn", "iq"), ("MaxEnt IRL", "maxent")):
+            lines.append(f"| {demos} | {name} | {np.mean([r[f'{key}_correlation'] for r in rs]):.2f} | "
+                         f"{np.mean([r[f'{key}_correlation_expected'] for r in rs]):.2f} | "
+                         f"{np.mean([r[f'{key}_seconds'] for r in rs]):.2f} | {len(rs)} |")  # fmt: skip
+        lines.append(
+            f"| {demos} | (IQ-Learn against MaxEnt IRL) | {np.mean([r['iq_maxent_correlation'] for r in rs]):.2f} | | | |"
+        )
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    first = runs[0]["rewards"]
+    first = next((r for r in runs if r.get("demos") == "exact occupancy"), runs[0])["rewards"]
     size = round(len(first["true"]) ** 0.5)
     fig, axes = plt.subplots(1, 3, figsize=(10, 3.2))
     for ax, (name, title) in zip(axes, (("true", "true reward"), ("iq", "IQ-Learn"), ("maxent", "MaxEnt IRL")), strict=True):
