@@ -131,7 +131,7 @@ STATE_ONLY = [
     for n in (1, 10)
 ]
 UNLISTED = [
-    Cell(env, env, n, 1, True, 100_000, "report", config="defaults")
+    Cell(env, env, n, 1, True, 50_000, "report", config="defaults")
     for env in ("InvertedDoublePendulum-v5", "MountainCarContinuous-v0")
     for n in (1, 3)
 ]

@@ -271,6 +271,16 @@ Notes:
   resume now passes `-params learning_starts:0`, so that the trained policy collects the new buffer's data itself.
 - Ant-v5 and Humanoid-v5 have no demos yet: there was no CPU time left for them. `hyperparams/iq.yml` already has
   their entries, and a run on them stops with a `FileNotFoundError` that names the missing file.
+- Second experts, trained independently of the first (another algorithm or seed) and recorded deterministically as
+  `record-expert` does by default: `CartPole-v1_ppo-s1`, `Acrobot-v1_ppo`, `LunarLander-v3_ppo-s1`, `Pendulum-v1_td3`
+  and `Hopper-v5_sac-s1`. `docs/benchmarks.md` reports on them; the settings of `hyperparams/iq.yml` were chosen on the
+  first experts' files. An A2C CartPole expert (rl_zoo3 a2c.yml, seed 1) was tried first and set aside for its own
+  return, 272.5 +- 19.9 of 500, before any imitation run on it. `Hopper-v5_sac-s1` is recorded from its 200k-step
+  checkpoint (3361 over 10 deterministic evaluation episodes there; its run was stopped then to free the CPU), kept in
+  `training/Hopper-v5_sac-s1_200000_steps.zip`. The specs of second HalfCheetah and Walker2d experts are in the script,
+  but they were not trained: the CPU went to the benchmarks.
+- `InvertedDoublePendulum-v5` and `MountainCarContinuous-v0` are envs that `hyperparams/iq.yml` does not list, for
+  checking the library's defaults where no setting was chosen.
 """
 
 
