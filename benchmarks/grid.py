@@ -44,6 +44,7 @@ from provenance import provenance
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.utils import LinearSchedule
 from tqdm.auto import tqdm
 
 from sb3_iq import SQIL, ExpertData, IQLearn, expert_data_path
@@ -309,6 +310,22 @@ def train(
     raise ValueError(f"unknown method {method!r}")
 
 
+#: The IQ-Learn and SQIL attributes a row records as the model resolved them (library defaults filled in).
+RESOLVED = (
+    "learning_rate", "batch_size", "gamma", "ent_coef", "divergence", "alpha_chi", "value_term", "chi2_on_agent",
+    "use_target_network", "tau", "target_update_interval", "terminal_value", "target_clip", "averaged_policy_tau",
+)  # fmt: skip
+
+
+def resolved_settings(model: Any) -> dict[str, Any] | None:
+    """What an IQ-Learn or SQIL run trained with, defaults included (None for the baselines)."""
+    if not isinstance(model, IQLearn):  # SQIL's classes are IQLearn variants
+        return None
+    values = {key: getattr(model, key, None) for key in RESOLVED}
+    plain = int | float | str | bool | type(None)
+    return {key: value if isinstance(value, plain) else repr(value) for key, value in values.items()}
+
+
 def run_one(
     cell: Cell,
     method: str,
@@ -363,6 +380,7 @@ def run_one(
     return dict(
         **extra,
         **dataclasses.asdict(cell),
+        resolved=resolved_settings(model),
         method=method,
         variant=variant,
         overrides={
@@ -412,9 +430,13 @@ def append_result(path: Path, row: dict[str, Any]) -> None:
 
 
 def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` pairs as Python literals; ``lin_X`` is a schedule from X down to 0, as in RL Zoo's YAMLs."""
     overrides: dict[str, Any] = {}
     for item in items:
         key, _, value = item.partition("=")
+        if value.startswith("lin_"):
+            overrides[key] = LinearSchedule(float(value[len("lin_") :]), 0.0, 1.0)
+            continue
         try:
             overrides[key] = ast.literal_eval(value)
         except (ValueError, SyntaxError):

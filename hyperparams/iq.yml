@@ -17,7 +17,8 @@
 # subsampling; CartPole: a centred expert and 7 demos). Measured results: docs/benchmarks.md.
 
 # ---------------------------------------------------------------------------------------------------------
-# Discrete actions, offline: soft-Q learning, the paper's subsampling, no target network, value term "expert".
+# Discrete actions, offline: soft-Q learning, the paper's subsampling, value term "expert", and (IQLearn's offline
+# default) a soft target network, tau 0.005 every update, which the authors do not use.
 # ---------------------------------------------------------------------------------------------------------
 CartPole-v1: &discrete-offline
   n_timesteps: !!float 2e4  # gradient steps
@@ -27,21 +28,22 @@ CartPole-v1: &discrete-offline
   # starts. The DQN expert (expert_data/CartPole-v1.npz) parks the cart at x = -0.41 and imitation of it fails
   # from the reset states on some seeds.
   expert_data: expert_data/CartPole-v1_ppo.npz
-  # 7 demos, a count of the paper's Fig. 2 (1 / 3 / 7 / 10 / 15): final returns over 20 seeds
-  # (benchmarks/learn.py cartpole-offline-ppo{,-7}-jitter, docs/benchmarks.md) 490.7 with 7 (19 of 20 seeds at
-  # >= 475), 387.1 with 1 (9 of 20); the paper reports 500 and 459 (best evaluations during training). With 7
-  # demos behavioural cloning does as well (493.9); with 1 it gives 213.8.
+  # 7 demos, a count of the paper's Fig. 2 (1 / 3 / 7 / 10 / 15). With one demo every 20th step (25
+  # transitions) the final policy depends on which demo a seed draws: see docs/benchmarks.md for 1, 3 and 10 demos
+  # of a second, independently trained expert beside behavioural cloning on the same demos.
   n_expert_trajectories: 7
   expert_subsample: 20
-  # One transition drawn at random in each window rather than the first: once balanced, the DQN expert's
-  # actions cycle with period 2-4, and a fixed stride of 20 sees one phase of the cycle only. Final returns
-  # (docs/benchmarks.md), jittered vs fixed: CartPole (DQN expert) 326.2 vs 252.2 (20 seeds), Acrobot -97.1 vs
-  # -103.0 (3 seeds), LunarLander 226.2 vs 108.4 (5 seeds); with 3 LunarLander demos 253.7 vs 247.4 (3 seeds).
-  # (Not compared with a fixed stride on the PPO file.)
+  # One transition drawn at random in each window rather than the first: once balanced, an expert's actions can
+  # cycle with a short period, and a fixed stride of 20 then sees one phase of the cycle only.
   expert_subsample_jitter: True
   learning_rate: !!float 1e-4
   batch_size: 32
   ent_coef: 0.01
+  # IQLearn's offline default, written out: without a target network the chi^2 term's gradient flows through
+  # V(s') and offline CartPole from one demo reached 500 and then fell to a random policy's return on 5 seeds of 5.
+  use_target_network: True
+  tau: 0.005
+  target_update_interval: 1
   policy_kwargs: "dict(net_arch=[64, 64])"
 
 Acrobot-v1:
@@ -88,8 +90,8 @@ Pendulum-v1:
   expert_subsample: 1
   learning_rate: !!float 3e-4
   actor_learning_rate: !!float 3e-4  # 3e-5 (the MuJoCo value) left Pendulum at a random return after 2e4 steps
-  # Two updates per env step: final returns over seeds 0-2 -206.5 +- 24.1 (worst -240.5) against -225.2 +- 50.9
-  # (worst -293.0) with one (benchmarks/learn.py, docs/benchmarks.md); twice the compute per env step.
+  # Two updates per env step: over seeds 0-2 the final return was -206.5 +- 24.1 (worst -240.5) against -225.2 +- 50.9
+  # (worst -293.0) with one, on the tuning demos; twice the compute per env step.
   gradient_steps: 2
   batch_size: 256
   ent_coef: 0.01
@@ -100,12 +102,14 @@ Pendulum-v1:
 # MuJoCo: one demonstration, 5e5 env steps. value_term "v0" (the demonstrations' initial states) for
 # Hopper, Walker2d and Humanoid, "mixture" for HalfCheetah and Ant. The authors' code computes its "v0" over the
 # expert batch's states ("v0_expert" here); on Hopper (seed 0) that gave 1498 against 1699 with "v0", so "v0"
-# stays. Hopper over 3 seeds with these settings, 3e5 steps: 2117 +- 713 (docs/benchmarks.md).
+# stays. Measured results of these entries: docs/benchmarks.md.
 Hopper-v5: &mujoco
   n_timesteps: !!float 5e5
   policy: 'MlpPolicy'
   online: True
-  expert_data: expert_data/Hopper-v5.npz
+  # SAC expert of return 3277 (expert_data/Hopper-v5.npz, 1924, is the weaker first one; the settings above were
+  # chosen on it)
+  expert_data: expert_data/Hopper-v5_sac-s1.npz
   n_expert_trajectories: 1
   expert_subsample: 1
   learning_rate: !!float 3e-4
@@ -123,6 +127,7 @@ Walker2d-v5:
 
 Humanoid-v5:
   <<: *mujoco
+  # Not shipped (no Humanoid-v5 expert trained here): record your own, as for Ant-v5 below.
   expert_data: expert_data/Humanoid-v5.npz
   ent_coef: 0.3
 
@@ -133,6 +138,8 @@ HalfCheetah-v5:
 
 Ant-v5:
   <<: *mujoco
+  # Not shipped: no Ant-v5 expert has been trained here yet (CPU only). Record one with
+  # python -m sb3_iq.zoo record-expert ... and pass -params expert_data:"'path/to/Ant-v5.npz'".
   expert_data: expert_data/Ant-v5.npz
   ent_coef: !!float 1e-3
   value_term: mixture

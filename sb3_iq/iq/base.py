@@ -100,7 +100,9 @@ class IQLearn(OffPolicyAlgorithm):
       the actor taking the SAC step towards ``exp(Q/alpha)`` (Lemma A.4).
 
     Defaults left as ``None`` are filled per variant from the authors' reported settings (Appendix D):
-    soft-Q: critic lr 1e-4, batch 32 per source, hard target copy every 4 updates online, none offline;
+    soft-Q: critic lr 1e-4, batch 32 per source, hard target copy every 4 updates online; offline, where the
+    authors use no target network, a soft one (tau 0.005 every update), which keeps the final policy from
+    collapsing on tiny demo sets;
     SAC-style: critic and actor lr 3e-4 (the authors use 3e-5 for the actor on harder tasks), batch 256 per
     source, soft targets with tau 0.005.
     Both: fixed temperature 0.01, chi^2 divergence with alpha_chi 0.5, value term "mixture" and chi^2
@@ -157,7 +159,9 @@ class IQLearn(OffPolicyAlgorithm):
     :param terminal_value: V(s') after a termination: ``"zero"`` (Eq. 11 as written) or ``"learned"``, the learned
         value of an absorbing state that the episode moves into (one parameter per Q-network), with the absorbing
         state's own transitions in the objective (LS-IQ, Al-Hafez et al. 2023; see
-        :func:`sb3_iq.iq.losses.with_absorbing_rows`)
+        :func:`sb3_iq.iq.losses.with_absorbing_rows`). It is learned from the difference between expert and agent
+        terminations, so it matters online; offline with a target network (the default) only the chi^2 term of the
+        absorbing state's own rows reaches it and it stays at 0, as ``"zero"``
     :param target_clip: clip the bootstrapped V(s') to ``[-target_clip, target_clip]`` (LS-IQ), or ``"auto"``:
         ``(r_max + alpha H_max) / (1 - gamma)`` with r_max the bound on the implicit reward that the divergence and
         its regulariser imply (chi^2 and TV only, :func:`sb3_iq.iq.losses.reward_bound`); None: no clip
@@ -245,7 +249,8 @@ class IQLearn(OffPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ) -> None:
-        defaults = self.variant_defaults
+        # A variant's defaults, with those of the mode (its "online" or "offline" entry) on top.
+        defaults = {**self.variant_defaults, **self.variant_defaults.get("online" if online else "offline", {})}
         self.online = online
         # Checked before SB3 builds anything: a bad batch size otherwise surfaces as a misleading loss error.
         _check_batch_size(batch_size)
@@ -296,9 +301,7 @@ class IQLearn(OffPolicyAlgorithm):
         self.alpha_chi = alpha_chi
         self.value_term = value_term if value_term is not None else ("mixture" if online else "expert")
         self.chi2_on_agent = chi2_on_agent if chi2_on_agent is not None else online
-        if use_target_network is None:
-            use_target_network = defaults["use_target_network"]
-        self.use_target_network = online if use_target_network is None else use_target_network
+        self.use_target_network = use_target_network if use_target_network is not None else defaults["use_target_network"]
         self.target_update_interval = (
             target_update_interval if target_update_interval is not None else defaults["target_update_interval"]
         )

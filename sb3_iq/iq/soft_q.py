@@ -28,11 +28,12 @@ class IQLearnSoftQ(IQLearn):
         action_space_class=spaces.Discrete,
         learning_rate=1e-4,
         batch_size=32,
-        # Hard copies every 4 updates online (Appendix D); none offline, as the authors: with one on, offline
-        # CartPole from one demo diverged on one seed in three (docs/benchmarks.md). None means "when online".
-        tau=1.0,
-        target_update_interval=4,
-        use_target_network=None,
+        # Online: hard copies every 4 updates (Appendix D). Offline: a soft target (tau 0.005 every update) where
+        # the authors use none. Without one, the gradient of the chi^2 term flows through V(s') and, on a few
+        # dozen demo transitions, drags the policy off the expert's actions late in training: offline CartPole
+        # from one demo reached 500 and then fell to a random policy's return on 5 seeds of 5 (docs/benchmarks.md).
+        online=dict(tau=1.0, target_update_interval=4, use_target_network=True),
+        offline=dict(tau=0.005, target_update_interval=1, use_target_network=True),
     )
     policy: SoftQPolicy
 

@@ -114,8 +114,18 @@ def test_the_terminal_value_is_learned_from_terminations():
     env = gym.make("CartPole-v1", max_episode_steps=100)
     demos = random_demos(env, n_episodes=5)
     assert demos.terminated.sum() == 5
+    # Without a target network: offline, with expert rows only, V_a is then reached through V(s') of the terminal
+    # transitions. With one (the offline default) only the absorbing rows' chi^2 term reaches it, and 0 is its fixed point.
     model = IQLearn(
-        "MlpPolicy", env, expert_data=demos, online=False, terminal_value="learned", batch_size=16, policy_kwargs=TINY, seed=0
+        "MlpPolicy",
+        env,
+        expert_data=demos,
+        online=False,
+        terminal_value="learned",
+        use_target_network=False,
+        batch_size=16,
+        policy_kwargs=TINY,
+        seed=0,
     )
     before = terminal_value_of(model.q_net).item()
     model.learn(300)

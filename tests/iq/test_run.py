@@ -103,6 +103,21 @@ def test_objective_options(options, discrete, cartpole_demos, pendulum_demos):
     assert ("train/ent_coef_loss" in logged) == isinstance(model.ent_coef, str)
 
 
+@pytest.mark.parametrize(
+    "online, expected",
+    [(True, (True, 1.0, 4)), (False, (True, 0.005, 1))],
+    ids=["online", "offline"],
+)
+def test_soft_q_target_network_defaults_by_mode(online, expected, cartpole_demos):
+    """Online: a hard copy every 4 updates; offline: a soft target updated every step. Explicit values win."""
+    model = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=online)
+    assert (model.use_target_network, model.tau, model.target_update_interval) == expected
+    model = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=online, use_target_network=False, tau=0.5)
+    assert (model.use_target_network, model.tau) == (False, 0.5)
+    model.learn(20)  # without a target network V(s') takes the gradient, and a step still runs
+    assert np.isfinite(model.logger.name_to_value["train/loss"])
+
+
 @pytest.mark.parametrize("use_target_network", [True, False])
 def test_two_critics(use_target_network, pendulum_demos):
     model = IQLearn(
