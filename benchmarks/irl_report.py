@@ -167,7 +167,36 @@ def shifted_table(rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
-def grid_tables(grid_rows: list[dict[str, Any]]) -> dict[str, list[str]]:
+def plot_ablation(ablation: list[dict[str, Any]], path: Path) -> bool:
+    """Mean evaluation curve of each ablated setting beside the defaults' (Fig. 15), one panel per cell."""
+    cells = sorted({(r["env_id"], r["n_demos"], r["split"]) for r in ablation})
+    if not cells:
+        return False
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(cells), figsize=(4.5 * len(cells), 3.2), squeeze=False)
+    for ax, cell in zip(axes[0], cells, strict=True):
+        rs = [r for r in ablation if (r["env_id"], r["n_demos"], r["split"]) == cell]
+        for variant in sorted({r["variant"] for r in rs}):
+            curves = [r["curve"] for r in rs if r["variant"] == variant]
+            length = min(len(c) for c in curves)
+            steps = [point[0] for point in curves[0][:length]]
+            mean = np.mean([[point[1] for point in c[:length]] for c in curves], axis=0)
+            ax.plot(steps, mean, label=f"{variant} ({len(curves)} seeds)")
+        ax.set_title(f"{cell[0]}, {cell[1]} demo(s), {cell[2]} demos", fontsize=9)
+        ax.set_xlabel("gradient steps" if not rs[0]["online"] else "env steps")
+        ax.set_ylabel("return (10 episodes)")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def grid_tables(grid_rows: list[dict[str, Any]], images: Path | None = None) -> dict[str, list[str]]:
     """State-only cells (Table 8) and the divergence / gamma ablations, from the benchmark grid's results."""
     out: dict[str, list[str]] = {}
     state = [r for r in grid_rows if r.get("state_only") and not r.get("quick")]
@@ -185,12 +214,24 @@ def grid_tables(grid_rows: list[dict[str, Any]]) -> dict[str, list[str]]:
                          f"{normalised:.2f} | {len(rs)} | {paper.get(key[:2], '-')} |")  # fmt: skip
         out["state"] = lines
     ablation = [r for r in grid_rows if r["variant"].startswith(("divergence=", "gamma=")) and not r.get("quick")]
+    # beside each ablated cell, IQ-Learn's own runs there with the defaults (gamma 0.99, chi^2)
+    ablated = {(r["env_id"], r["n_demos"], r["split"], r["online"]) for r in ablation}
+    ablation += [
+        r
+        for r in grid_rows
+        if r["method"] == "iq"
+        and r["variant"] == "default"
+        and not r.get("quick")
+        and (r["env_id"], r["n_demos"], r["split"], r["online"]) in ablated
+    ]
     if ablation:
         lines = ["| env | demos | setting | final return | best-of-training | seeds |", "|---|---|---|---|---|---|"]
         for key in sorted({(r["env_id"], r["n_demos"], r["split"], r["variant"]) for r in ablation}):
             rs = [r for r in ablation if (r["env_id"], r["n_demos"], r["split"], r["variant"]) == key]
             lines.append(f"| {key[0]} ({key[2]} demos) | {key[1]} | {key[3]} | {_mean_std([r['final_return'] for r in rs])} | "
                          f"{np.mean([r['best_return'] for r in rs]):.1f} | {len(rs)} |")  # fmt: skip
+        if images is not None and plot_ablation(ablation, images / "irl_ablation.png"):
+            lines += ["", "![Ablations: mean evaluation curves](images/irl_ablation.png)"]
         out["ablation"] = lines
     return out
 
@@ -198,7 +239,7 @@ def grid_tables(grid_rows: list[dict[str, Any]]) -> dict[str, list[str]]:
 def report(results: Path, images: Path) -> None:
     rows = _rows(results)
     images.mkdir(parents=True, exist_ok=True)
-    from_grid = grid_tables(_rows(GRID))
+    from_grid = grid_tables(_rows(GRID), images)
     block: list[str] = []
     for title, lines in (
         ("### The Loop MDP (Appendix E.1, Table 9)", loop_table(rows)),

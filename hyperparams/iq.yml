@@ -18,7 +18,7 @@
 
 # ---------------------------------------------------------------------------------------------------------
 # Discrete actions, offline: soft-Q learning, the paper's subsampling, value term "expert", and (IQLearn's offline
-# default) a soft target network, tau 0.005 every update, which the authors do not use.
+# defaults) a soft target network, tau 0.005 every update, and weight decay 1e-4, which the authors do not use.
 # ---------------------------------------------------------------------------------------------------------
 CartPole-v1: &discrete-offline
   n_timesteps: !!float 2e4  # gradient steps
@@ -39,11 +39,14 @@ CartPole-v1: &discrete-offline
   learning_rate: !!float 1e-4
   batch_size: 32
   ent_coef: 0.01
-  # IQLearn's offline default, written out: without a target network the chi^2 term's gradient flows through
-  # V(s') and offline CartPole from one demo reached 500 and then fell to a random policy's return on 5 seeds of 5.
+  # IQLearn's offline defaults, written out. Without a target network the chi^2 term's gradient flows through
+  # V(s'), and offline CartPole from one demo reached 500 and then fell to a random policy's return on 5 seeds of 5;
+  # without weight decay the Q-values keep growing once the demo actions are fitted (offline LunarLander from one
+  # demo fell from about 250 to below 0 on 2 seeds of 5). docs/benchmarks.md has both.
   use_target_network: True
   tau: 0.005
   target_update_interval: 1
+  weight_decay: !!float 1e-4
   policy_kwargs: "dict(net_arch=[64, 64])"
 
 Acrobot-v1:

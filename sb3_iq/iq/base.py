@@ -101,8 +101,8 @@ class IQLearn(OffPolicyAlgorithm):
 
     Defaults left as ``None`` are filled per variant from the authors' reported settings (Appendix D):
     soft-Q: critic lr 1e-4, batch 32 per source, hard target copy every 4 updates online; offline, where the
-    authors use no target network, a soft one (tau 0.005 every update), which keeps the final policy from
-    collapsing on tiny demo sets;
+    authors use no target network, a soft one (tau 0.005 every update) and weight decay 1e-4, which keep the final
+    policy from collapsing on tiny demo sets;
     SAC-style: critic and actor lr 3e-4 (the authors use 3e-5 for the actor on harder tasks), batch 256 per
     source, soft targets with tau 0.005.
     Both: fixed temperature 0.01, chi^2 divergence with alpha_chi 0.5, value term "mixture" and chi^2
@@ -124,7 +124,7 @@ class IQLearn(OffPolicyAlgorithm):
     :param batch_size: minibatch size *per source*: each update samples this many expert and (online) this
         many agent transitions
     :param tau: the soft update coefficient of the target network (1 for a hard copy)
-    :param gamma: the discount factor, in (0, 1]
+    :param gamma: the discount factor, in [0, 1]
     :param train_freq: update the model every ``train_freq`` steps, or ``(n, "episode")`` (online)
     :param gradient_steps: gradient steps after each rollout (online; -1: as many as env steps collected)
     :param action_noise: action noise for exploration (SAC-style variant, online)
@@ -168,6 +168,10 @@ class IQLearn(OffPolicyAlgorithm):
     :param averaged_policy_tau: act (``predict``) with a Polyak average of the policy's weights (the Q-network for
         discrete actions, the actor for continuous ones), updated with this coefficient after every gradient step;
         None: act with the trained network itself
+    :param weight_decay: L2 penalty of the optimisers (Adam's ``weight_decay``, set through the policy's
+        ``optimizer_kwargs``). None: the variant's default, 1e-4 for soft-Q offline, where without it the Q-values keep
+        growing once the demo actions are fitted and the greedy policy drifts away from the expert's late in training,
+        0 otherwise. A ``weight_decay`` given in ``policy_kwargs["optimizer_kwargs"]`` is used when this is None
     :param observation_space: the observation space when no env is given (offline)
     :param action_space: the action space when no env is given (offline)
     :param stats_window_size: window size of the rollout logging
@@ -239,6 +243,7 @@ class IQLearn(OffPolicyAlgorithm):
         terminal_value: str = "zero",
         target_clip: float | str | None = None,
         averaged_policy_tau: float | None = None,
+        weight_decay: float | None = None,
         observation_space: spaces.Space | None = None,
         action_space: spaces.Space | None = None,
         stats_window_size: int = 100,
@@ -309,6 +314,7 @@ class IQLearn(OffPolicyAlgorithm):
         self.terminal_value = terminal_value
         self.target_clip = target_clip
         self.averaged_policy_tau = averaged_policy_tau
+        self.weight_decay = _resolve_weight_decay(weight_decay, policy_kwargs, defaults.get("weight_decay", 0.0))
         self.expert_buffer = None
         self.state_only = False
         self.log_ent_coef: th.Tensor | None = None
@@ -370,6 +376,9 @@ class IQLearn(OffPolicyAlgorithm):
             kwargs["averaged_acting"] = True
         if getattr(self, "terminal_value", "zero") == "learned":
             kwargs["learned_terminal_value"] = True
+        weight_decay = getattr(self, "weight_decay", 0.0)  # absent from models saved by sb3-iq 0.1.0
+        if weight_decay:
+            kwargs["optimizer_kwargs"] = {**self.policy_kwargs.get("optimizer_kwargs", {}), "weight_decay": weight_decay}
         return kwargs
 
     def _setup_model(self) -> None:
@@ -861,9 +870,24 @@ def _check_batch_size(batch_size: Any) -> None:
         raise ValueError(f"batch_size must be an int > 0 (per source), got {batch_size!r}")
 
 
+def _resolve_weight_decay(weight_decay: float | None, policy_kwargs: dict[str, Any] | None, default: float) -> float:
+    """The optimisers' weight decay: the argument, else ``policy_kwargs["optimizer_kwargs"]``'s, else the default."""
+    given = (policy_kwargs or {}).get("optimizer_kwargs", {}).get("weight_decay")
+    if weight_decay is None:
+        return float(given) if given is not None else float(default)
+    if not isinstance(weight_decay, float | int) or not weight_decay >= 0:
+        raise ValueError(f"weight_decay must be a number >= 0, got {weight_decay!r}")
+    if given is not None and float(given) != float(weight_decay):
+        raise ValueError(
+            f"weight_decay={weight_decay} and policy_kwargs['optimizer_kwargs']['weight_decay']={given} disagree: give one"
+        )
+    return float(weight_decay)
+
+
 def _check_gamma(gamma: Any) -> None:
-    if not isinstance(gamma, float | int | np.floating) or not 0 < float(gamma) <= 1:
-        raise ValueError(f"gamma must be in (0, 1], got {gamma!r}")
+    # 0 is allowed: it removes the dynamics from the objective (the paper's ablation, Appendix E.2)
+    if not isinstance(gamma, float | int | np.floating) or not 0 <= float(gamma) <= 1:
+        raise ValueError(f"gamma must be in [0, 1], got {gamma!r}")
 
 
 def _check_replay_buffer_class(replay_buffer_class: type | None) -> None:

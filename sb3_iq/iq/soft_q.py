@@ -33,7 +33,10 @@ class IQLearnSoftQ(IQLearn):
         # dozen demo transitions, drags the policy off the expert's actions late in training: offline CartPole
         # from one demo reached 500 and then fell to a random policy's return on 5 seeds of 5 (docs/benchmarks.md).
         online=dict(tau=1.0, target_update_interval=4, use_target_network=True),
-        offline=dict(tau=0.005, target_update_interval=1, use_target_network=True),
+        # Offline, weight decay too: once the demo actions are fitted the cross-entropy part of the loss vanishes and
+        # the Q-values keep growing (offline LunarLander, one demo: Q-gaps between actions at states off the demos
+        # went from 1 to 47 over 1e5 updates and the return from 200 to -270); an L2 penalty holds them.
+        offline=dict(tau=0.005, target_update_interval=1, use_target_network=True, weight_decay=1e-4),
     )
     policy: SoftQPolicy
 

@@ -26,6 +26,7 @@ ONLINE_VALUE_TERMS: tuple[str, ...] = ("mixture", "expert", "v0", "v0_expert")
 BATCH_SIZES: tuple[int, ...] = (32, 64, 128, 256, 512)
 TAUS: tuple[float, ...] = (0.005, 0.01, 0.05, 1.0)
 TARGET_UPDATE_INTERVALS: tuple[int, ...] = (1, 4, 100, 1000)
+WEIGHT_DECAYS: tuple[float, ...] = (0.0, 1e-5, 1e-4, 1e-3)
 
 
 def _as_bool(value: Any) -> bool:
@@ -64,7 +65,7 @@ def sample_iq_params(trial: optuna.Trial, n_actions: int, n_envs: int, additiona
     Learning rates (critic, and the actor's for ``Box`` actions), batch size, temperature ``ent_coef``,
     divergence (``alpha_chi`` for chi^2; ``"w1"`` only for flat observations), value term (``"mixture"`` only
     when the run is known to be online) and target network (``use_target_network``, then ``tau`` and
-    ``target_update_interval``).
+    ``target_update_interval``) and the optimisers' ``weight_decay``.
 
     :param trial: the Optuna trial
     :param n_actions: dimension of a ``Box`` action space, 0 for discrete actions
@@ -88,6 +89,7 @@ def sample_iq_params(trial: optuna.Trial, n_actions: int, n_envs: int, additiona
     if params["use_target_network"]:
         params["tau"] = trial.suggest_categorical("tau", TAUS)
         params["target_update_interval"] = trial.suggest_categorical("target_update_interval", TARGET_UPDATE_INTERVALS)
+    params["weight_decay"] = trial.suggest_categorical("weight_decay", WEIGHT_DECAYS)
     return convert_iq_params(params)
 
 

@@ -24,10 +24,17 @@ def test_batch_size_must_be_a_positive_int(batch_size, cartpole_demos):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, batch_size=batch_size)
 
 
-@pytest.mark.parametrize("gamma", [0.0, -0.5, 1.01, float("nan")])
+@pytest.mark.parametrize("gamma", [-0.5, 1.01, float("nan")])
 def test_gamma_must_be_in_zero_one(gamma, cartpole_demos):
-    with pytest.raises(ValueError, match=r"gamma must be in \(0, 1\]"):
+    with pytest.raises(ValueError, match=r"gamma must be in \[0, 1\]"):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, gamma=gamma)
+
+
+def test_gamma_zero_trains(cartpole_demos):
+    """gamma = 0 drops the dynamics from the objective (Appendix E.2's ablation): allowed, and it trains."""
+    model = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=False, gamma=0.0, batch_size=8)
+    model.learn(20)
+    assert np.isfinite(model.logger.name_to_value["train/loss"])
 
 
 def test_tau_must_be_in_zero_one(cartpole_demos):

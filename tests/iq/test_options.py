@@ -181,3 +181,37 @@ def test_option_values_are_checked(cartpole_demos):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, target_clip="auto", divergence="js")
     with pytest.raises(ValueError, match=r"averaged_policy_tau must be in \(0, 1\]"):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, averaged_policy_tau=0.0)
+
+
+def test_weight_decay_defaults_and_reaches_the_optimiser(cartpole_demos, pendulum_demos):
+    offline = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=False, policy_kwargs=TINY)
+    assert offline.weight_decay == 1e-4 and offline.policy.optimizer.defaults["weight_decay"] == 1e-4
+    online = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, policy_kwargs=TINY)
+    assert online.weight_decay == 0.0 and online.policy.optimizer.defaults["weight_decay"] == 0.0
+    sac = IQLearn("MlpPolicy", "Pendulum-v1", expert_data=pendulum_demos, weight_decay=1e-3, policy_kwargs=TINY)
+    for optimizer in (sac.actor.optimizer, sac.critic.optimizer):
+        assert optimizer.defaults["weight_decay"] == 1e-3
+    # policy_kwargs' own optimizer_kwargs are kept, and their weight decay is used when the argument is not given
+    given = dict(TINY, optimizer_kwargs=dict(weight_decay=0.0, eps=1e-5))
+    model = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=False, policy_kwargs=given)
+    assert model.weight_decay == 0.0 and model.policy.optimizer.defaults["eps"] == 1e-5
+    assert given == dict(TINY, optimizer_kwargs=dict(weight_decay=0.0, eps=1e-5))  # the caller's dict is unchanged
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(weight_decay=-1.0), "weight_decay must be a number >= 0"),
+        (dict(weight_decay=1e-3, policy_kwargs=dict(optimizer_kwargs=dict(weight_decay=1e-4))), "disagree"),
+    ],
+)
+def test_bad_weight_decay_is_named(kwargs, match, cartpole_demos):
+    with pytest.raises(ValueError, match=match):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=False, **kwargs)
+
+
+def test_weight_decay_survives_save_and_load(cartpole_demos, tmp_path):
+    model = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=False, weight_decay=3e-4, policy_kwargs=TINY)
+    model.save(tmp_path / "model.zip")
+    loaded = IQLearn.load(tmp_path / "model.zip")
+    assert loaded.weight_decay == 3e-4 and loaded.policy.optimizer.defaults["weight_decay"] == 3e-4
