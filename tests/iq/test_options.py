@@ -211,7 +211,9 @@ def test_bad_weight_decay_is_named(kwargs, match, cartpole_demos):
 
 
 def test_weight_decay_survives_save_and_load(cartpole_demos, tmp_path):
-    model = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=False, weight_decay=3e-4, policy_kwargs=TINY)
+    model = IQLearn(
+        "MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=False, weight_decay=3e-4, policy_kwargs=TINY
+    )
     model.save(tmp_path / "model.zip")
     loaded = IQLearn.load(tmp_path / "model.zip")
     assert loaded.weight_decay == 3e-4 and loaded.policy.optimizer.defaults["weight_decay"] == 3e-4
