@@ -156,7 +156,10 @@ class IQLearn(OffPolicyAlgorithm):
         objective's gradient, as in Eq. 9)
     :param target_update_interval: update the target network every this many gradient steps
     :param lambda_gp: weight of the gradient penalty of the W1 distance
-    :param terminal_value: V(s') after a termination: ``"zero"`` (Eq. 11 as written) or ``"learned"``, the learned
+    :param terminal_value: V(s') after a termination: ``"zero"`` (Eq. 11 as written), ``"soft"``: the soft value of
+        an absorbing state with reward 0 where every action is alike, ``alpha H_max / (1 - gamma)`` (with V = 0 the
+        entropy bonus that every other state's soft value carries makes a termination look worse than going on, a bias
+        against ending an episode, even at a goal), or ``"learned"``, the learned
         value of an absorbing state that the episode moves into (one parameter per Q-network), with the absorbing
         state's own transitions in the objective (LS-IQ, Al-Hafez et al. 2023; see
         :func:`sb3_iq.iq.losses.with_absorbing_rows`). It is learned from the difference between expert and agent
@@ -342,8 +345,10 @@ class IQLearn(OffPolicyAlgorithm):
         if not isinstance(self.ent_coef, str) and float(self.ent_coef) <= 0:
             raise ValueError(f"ent_coef must be > 0, got {self.ent_coef}")
         _check_replay_buffer_class(self.replay_buffer_class)
-        if self.terminal_value not in ("zero", "learned"):
-            raise ValueError(f"terminal_value must be 'zero' or 'learned', got {self.terminal_value!r}")
+        if self.terminal_value not in ("zero", "learned", "soft"):
+            raise ValueError(f"terminal_value must be 'zero', 'learned' or 'soft', got {self.terminal_value!r}")
+        if self.terminal_value == "soft" and self.gamma >= 1:
+            raise ValueError("terminal_value='soft' is alpha H_max / (1 - gamma): it needs gamma < 1")
         clip = self.target_clip
         if clip is not None and clip != "auto" and (isinstance(clip, str) or not float(clip) > 0):
             raise ValueError(f"target_clip must be a number > 0, 'auto' or None, got {self.target_clip!r}")
@@ -630,6 +635,11 @@ class IQLearn(OffPolicyAlgorithm):
         bound = self._target_clip_bound()
         if bound is not None:
             next_values = next_values.clamp(-bound, bound)
+        if self.terminal_value == "soft":
+            # The soft value of an absorbing state where every action is alike and the reward 0
+            absorbing = next_values.new_tensor(self._soft_absorbing_value())
+            next_values = th.where(terminated.bool(), absorbing.expand_as(next_values), next_values)
+            terminated = th.zeros_like(terminated)
         if terminal_value is not None:
             bootstrap = terminal_value if terminal_value_target is None else terminal_value_target
             if bound is not None:
@@ -778,8 +788,15 @@ class IQLearn(OffPolicyAlgorithm):
         return rewards.cpu().numpy()
 
     def _terminal_value_for_rewards(self) -> th.Tensor | None:
-        """The absorbing state's learned value used by :meth:`recover_reward` (None: V = 0 after a termination)."""
+        """V(s') after a termination for :meth:`recover_reward` (None: V = 0 there)."""
+        if self.terminal_value == "soft":
+            return th.tensor(self._soft_absorbing_value(), device=self.device)
         return None
+
+    def _soft_absorbing_value(self) -> float:
+        """``alpha H_max / (1 - gamma)``: the soft Bellman value ``V = alpha log sum_a exp(Q/alpha)`` of an absorbing
+        state with reward 0 where every action is alike (``Q = gamma V`` for each)."""
+        return float(self._current_temperature()) * self._max_entropy() / (1.0 - self.gamma)
 
     def _q_and_next_value(
         self, obs: PyTorchObs, actions: th.Tensor | None, next_obs: PyTorchObs

@@ -194,7 +194,9 @@ class IQLearnSAC(IQLearn):
         return float(np.prod(self.action_space.shape)) * math.log(2.0)  # type: ignore[arg-type]
 
     def _terminal_value_for_rewards(self) -> th.Tensor | None:
-        return terminal_value_of(self.critic).min() if self.terminal_value == "learned" else None
+        if self.terminal_value == "learned":
+            return terminal_value_of(self.critic).min()
+        return super()._terminal_value_for_rewards()
 
     def _q_and_next_value(
         self, obs: PyTorchObs, actions: th.Tensor | None, next_obs: PyTorchObs, n_action_samples: int = 16

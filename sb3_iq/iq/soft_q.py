@@ -142,7 +142,7 @@ class IQLearnSoftQ(IQLearn):
         return math.log(int(self.action_space.n))
 
     def _terminal_value_for_rewards(self) -> th.Tensor | None:
-        return terminal_value_of(self.q_net) if self.terminal_value == "learned" else None
+        return terminal_value_of(self.q_net) if self.terminal_value == "learned" else super()._terminal_value_for_rewards()
 
     def _q_and_next_value(
         self, obs: PyTorchObs, actions: th.Tensor | None, next_obs: PyTorchObs

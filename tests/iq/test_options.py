@@ -217,3 +217,28 @@ def test_weight_decay_survives_save_and_load(cartpole_demos, tmp_path):
     model.save(tmp_path / "model.zip")
     loaded = IQLearn.load(tmp_path / "model.zip")
     assert loaded.weight_decay == 3e-4 and loaded.policy.optimizer.defaults["weight_decay"] == 3e-4
+
+
+@pytest.mark.parametrize("discrete", [True, False], ids=["soft_q", "sac"])
+def test_soft_terminal_value_is_the_absorbing_states_soft_value(discrete, cartpole_demos, pendulum_demos):
+    demos = cartpole_demos if discrete else pendulum_demos
+    env_id = "CartPole-v1" if discrete else "Pendulum-v1"
+    model = IQLearn(
+        "MlpPolicy", env_id, expert_data=demos, online=False, terminal_value="soft", batch_size=8, policy_kwargs=TINY, seed=0
+    )
+    model.learn(20)
+    assert np.isfinite(model.logger.name_to_value["train/loss"])
+    # alpha H_max / (1 - gamma): for CartPole 0.01 log 2 / 0.01; for Pendulum's one squashed action 0.01 log 2 / 0.01
+    expected = 0.01 * np.log(2) / (1 - 0.99)
+    assert model._soft_absorbing_value() == pytest.approx(expected)
+    obs, acts, next_obs = demos.obs[:4], demos.acts[:4], demos.next_obs[:4]
+    ended = model.recover_reward(obs, acts, next_obs, np.ones(4, dtype=bool))
+    # r = Q(s, a) - gamma V(s'): after a termination V(s') is that constant, where "zero" takes 0
+    model.terminal_value = "zero"
+    ended_zero = model.recover_reward(obs, acts, next_obs, np.ones(4, dtype=bool))
+    np.testing.assert_allclose(ended_zero - ended, model.gamma * expected, rtol=1e-5)
+
+
+def test_soft_terminal_value_needs_gamma_below_one(cartpole_demos):
+    with pytest.raises(ValueError, match="needs gamma < 1"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=False, terminal_value="soft", gamma=1.0)
