@@ -176,6 +176,7 @@ def plot_ablation(ablation: list[dict[str, Any]], path: Path) -> bool:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     fig, axes = plt.subplots(1, len(cells), figsize=(4.5 * len(cells), 3.2), squeeze=False)
     for ax, cell in zip(axes[0], cells, strict=True):
@@ -185,7 +186,9 @@ def plot_ablation(ablation: list[dict[str, Any]], path: Path) -> bool:
             length = min(len(c) for c in curves)
             steps = [point[0] for point in curves[0][:length]]
             mean = np.mean([[point[1] for point in c[:length]] for c in curves], axis=0)
-            ax.plot(steps, mean, label=f"{variant} ({len(curves)} seeds)")
+            name = "defaults (gamma 0.99, chi^2)" if variant == "default" else variant
+            ax.plot(steps, mean, label=f"{name} ({len(curves)} seeds)")
+        ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: f"{x / 1000:.0f}k"))
         ax.set_title(f"{cell[0]}, {cell[1]} demo(s), {cell[2]} demos", fontsize=9)
         ax.set_xlabel("gradient steps" if not rs[0]["online"] else "env steps")
         ax.set_ylabel("return (10 episodes)")
