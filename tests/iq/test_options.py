@@ -173,7 +173,7 @@ def test_the_averaged_policy_acts_and_trails_the_trained_one(discrete, cartpole_
 
 
 def test_option_values_are_checked(cartpole_demos):
-    with pytest.raises(ValueError, match="terminal_value must be 'zero' or 'learned'"):
+    with pytest.raises(ValueError, match="terminal_value must be 'zero', 'learned' or 'soft'"):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, terminal_value="one")
     with pytest.raises(ValueError, match="target_clip must be a number > 0"):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, target_clip=-1.0)
