@@ -5,6 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.utils.env_checker import check_env
 from stable_baselines3 import PPO
 
 from sb3_iq import ExpertData, IQLearn, RecoveredRewardWrapper
@@ -32,7 +33,7 @@ def test_the_wrapper_returns_the_recovered_reward_and_keeps_the_true_one(model):
         expected = model.recover_reward(obs[None], np.array([action]), next_obs[None], np.array([terminated]))[0]
         assert reward == pytest.approx(float(expected)) and info["true_reward"] == 1.0
         obs = next_obs
-    gym.utils.env_checker.check_env(RecoveredRewardWrapper(gym.make("CartPole-v1").unwrapped, model), skip_render_check=True)
+    check_env(RecoveredRewardWrapper(gym.make("CartPole-v1").unwrapped, model), skip_render_check=True)
 
 
 def test_any_sb3_algorithm_trains_on_the_recovered_reward(model):
