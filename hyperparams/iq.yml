@@ -40,7 +40,7 @@ CartPole-v1: &discrete-offline
   batch_size: 32
   ent_coef: 0.01
   # IQLearn's offline defaults, written out. Without a target network the chi^2 term's gradient flows through
-  # V(s'), and offline CartPole from one demo reached 500 and then fell to a random policy's return on 5 seeds of 5;
+  # V(s'), and offline CartPole from one demo reached 457-500 on 4 seeds of 5 and ended at a random policy's return on all 5;
   # without weight decay the Q-values keep growing once the demo actions are fitted (offline LunarLander from one
   # demo fell from about 250 to below 0 on 2 seeds of 5). docs/benchmarks.md has both.
   use_target_network: True

@@ -31,7 +31,7 @@ class IQLearnSoftQ(IQLearn):
         # Online: hard copies every 4 updates (Appendix D). Offline: a soft target (tau 0.005 every update) where
         # the authors use none. Without one, the gradient of the chi^2 term flows through V(s') and, on a few
         # dozen demo transitions, drags the policy off the expert's actions late in training: offline CartPole
-        # from one demo reached 500 and then fell to a random policy's return on 5 seeds of 5 (docs/benchmarks.md).
+        # from one demo reached 457-500 on 4 seeds of 5 and ended at a random policy's return on all 5 (docs/benchmarks.md).
         online=dict(tau=1.0, target_update_interval=4, use_target_network=True),
         # Offline, weight decay too: once the demo actions are fitted the cross-entropy part of the loss vanishes and
         # the Q-values keep growing (offline LunarLander, one demo: Q-gaps between actions at states off the demos
