@@ -34,8 +34,9 @@ class IQLearnSoftQ(IQLearn):
         # from one demo reached 457-500 on 4 seeds of 5 and ended at a random policy's return on all 5 (docs/benchmarks.md).
         online=dict(tau=1.0, target_update_interval=4, use_target_network=True),
         # Offline, weight decay too: once the demo actions are fitted the cross-entropy part of the loss vanishes and
-        # the Q-values keep growing (offline LunarLander, one demo: Q-gaps between actions at states off the demos
-        # went from 1 to 47 over 1e5 updates and the return from 200 to -270); an L2 penalty holds them.
+        # the Q-values keep growing (offline LunarLander, one demo, no weight decay: the Q-gap between actions at states
+        # off the demos went from 0.9 to 4671 over 1e5 updates and the return from 268 to -583; with 1e-4 the gap
+        # stayed below 1.4: benchmarks/q_growth.py).
         offline=dict(tau=0.005, target_update_interval=1, use_target_network=True, weight_decay=1e-4),
     )
     policy: SoftQPolicy
