@@ -521,7 +521,7 @@ def main() -> None:
     run.add_argument(
         "--holdout",
         action="store_true",
-        help=f"keep {HOLDOUT_FRACTION:.0%} of the demo transitions out of training and score the checkpoint with the best "
+        help=f"keep {HOLDOUT_FRACTION:.0%}% of the demo transitions out of training and score the checkpoint with the best "
         "held-out likelihood too (a separate variant: it trains on less data)",
     )
     run.add_argument("--quick", action="store_true", help="tiny budgets and evaluations (a smoke test of the grid)")

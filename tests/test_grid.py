@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -50,3 +51,16 @@ def test_quick_grid_runs_every_method_resumes_and_reports(tmp_path):
     assert (tmp_path / "images" / "offline_report.png").stat().st_size > 1000
     assert (tmp_path / "images" / "online_curves.png").stat().st_size > 1000
     assert (tmp_path / "grid_checks.md").read_text().count("| CartPole-v1 | report | 1 |") == 1
+
+
+def test_every_benchmark_command_prints_its_help():
+    # argparse formats help strings with %, so an unescaped percent sign crashes --help only when it is asked for.
+    for script in sorted((REPO / "benchmarks").glob("*.py")):
+        source = script.read_text()
+        if "argparse" not in source:
+            continue
+        for command in [[], *([name] for name in re.findall(r'add_parser\("([\w-]+)"', source))]:
+            result = subprocess.run(
+                [sys.executable, script.name, *command, "--help"], cwd=script.parent, capture_output=True, text=True
+            )
+            assert result.returncode == 0, (script.name, command, result.stderr[-2000:])
