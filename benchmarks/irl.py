@@ -19,6 +19,7 @@ Usage::
     python benchmarks/irl.py loop --seeds 0 1 2 3 4
     python benchmarks/irl.py gridworld
     python benchmarks/irl.py transfer --seeds 0 1 2
+    python benchmarks/irl.py correlation --env CartPole-v1 --seeds 0
     python benchmarks/irl.py report
 """
 
@@ -171,6 +172,17 @@ TRANSFER = {
 }
 
 
+#: ``--env``: the envs of the transfer and correlation experiments to run (all when empty)
+ENVS: list[str] = []
+
+
+def selected(experiments: dict[str, Any]) -> list[tuple[str, Any]]:
+    unknown = sorted(set(ENVS) - set(experiments))
+    if unknown:
+        raise SystemExit(f"--env {' '.join(unknown)}: not one of {', '.join(experiments)}")
+    return [(env_id, spec) for env_id, spec in experiments.items() if not ENVS or env_id in ENVS]
+
+
 def trained_iq(env_id: str, seed: int) -> IQLearn:
     """An online IQ-Learn model of ``env_id`` (trained once, kept in logs/irl/)."""
     demos, n_demos, kwargs, budget, *_ = TRANSFER[env_id]
@@ -185,7 +197,7 @@ def trained_iq(env_id: str, seed: int) -> IQLearn:
 
 
 def transfer(seeds: list[int]) -> None:
-    for env_id, (_, _, _, _, algo, kwargs, budget) in TRANSFER.items():
+    for env_id, (_, _, _, _, algo, kwargs, budget) in selected(TRANSFER):
         for seed in seeds:
             for reward in ("recovered", "true"):
                 if done("transfer", env=env_id, reward=reward, seed=seed):
@@ -204,7 +216,7 @@ def transfer(seeds: list[int]) -> None:
 
 
 def correlation(seeds: list[int]) -> None:
-    for env_id, (_, _, _, _, algo, kwargs, budget) in TRANSFER.items():
+    for env_id, (_, _, _, _, algo, kwargs, budget) in selected(TRANSFER):
         for seed in seeds:
             if done("correlation", env=env_id, seed=seed):
                 continue
@@ -285,7 +297,9 @@ def main() -> None:
         "experiment", choices=["loop", "gridworld", "transfer", "correlation", "pointmaze", "shifted", "report"]
     )
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--env", nargs="+", default=[], help="transfer, correlation: only these envs")
     args = parser.parse_args()
+    ENVS[:] = args.env
     th.set_num_threads(1)
     MODELS.mkdir(parents=True, exist_ok=True)
     if args.experiment == "report":
