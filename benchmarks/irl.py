@@ -20,6 +20,7 @@ Usage::
     python benchmarks/irl.py gridworld
     python benchmarks/irl.py transfer --seeds 0 1 2
     python benchmarks/irl.py correlation --env CartPole-v1 --seeds 0
+    python benchmarks/irl.py transfer --env CartPole-v1 --iq-set terminal_value=learned   # LS-IQ's absorbing value
     python benchmarks/irl.py report
 """
 
@@ -174,6 +175,8 @@ TRANSFER = {
 
 #: ``--env``: the envs of the transfer and correlation experiments to run (all when empty)
 ENVS: list[str] = []
+#: ``--iq-set KEY=VALUE``: IQ-Learn arguments of the transfer and correlation experiments on top of ``TRANSFER``'s
+IQ_OVERRIDES: dict[str, Any] = {}
 
 
 def selected(experiments: dict[str, Any]) -> list[tuple[str, Any]]:
@@ -186,21 +189,27 @@ def selected(experiments: dict[str, Any]) -> list[tuple[str, Any]]:
 def trained_iq(env_id: str, seed: int) -> IQLearn:
     """An online IQ-Learn model of ``env_id`` (trained once, kept in logs/irl/)."""
     demos, n_demos, kwargs, budget, *_ = TRANSFER[env_id]
-    path = MODELS / f"iq_{env_id}_seed{seed}.zip"
+    suffix = "".join(f"_{key}={value}" for key, value in sorted(IQ_OVERRIDES.items()))
+    path = MODELS / f"iq_{env_id}{suffix}_seed{seed}.zip"
     if path.exists():
         return IQLearn.load(path)
     data = ExpertData.load(expert_data_path(demos), n_trajectories=n_demos, seed=seed)
-    model = IQLearn("MlpPolicy", env_id, expert_data=data, seed=seed, **kwargs)
+    model = IQLearn("MlpPolicy", env_id, expert_data=data, seed=seed, **{**kwargs, **IQ_OVERRIDES})
     model.learn(budget)
     model.save(path)
     return model
+
+
+def iq_key(reward: str) -> dict[str, Any]:
+    """A row's IQ-Learn overrides (None: the settings of ``TRANSFER``); rows on the true reward involve no IQ-Learn."""
+    return dict(iq_overrides=dict(IQ_OVERRIDES) or None) if reward == "recovered" else {}
 
 
 def transfer(seeds: list[int]) -> None:
     for env_id, (_, _, _, _, algo, kwargs, budget) in selected(TRANSFER):
         for seed in seeds:
             for reward in ("recovered", "true"):
-                if done("transfer", env=env_id, reward=reward, seed=seed):
+                if done("transfer", env=env_id, reward=reward, seed=seed, **iq_key(reward)):
                     continue
                 env: gym.Env = gym.make(env_id)
                 if reward == "recovered":
@@ -212,13 +221,13 @@ def transfer(seeds: list[int]) -> None:
                 mean, std = evaluate_policy(learner, eval_env, n_eval_episodes=50, deterministic=True)
                 seconds = round(time.perf_counter() - start, 1)
                 record(dict(experiment="transfer", env=env_id, reward=reward, seed=seed, algo=algo.__name__, budget=budget,
-                            mean_return=float(mean), std_return=float(std), seconds=seconds))  # fmt: skip
+                            mean_return=float(mean), std_return=float(std), seconds=seconds, **iq_key(reward)))  # fmt: skip
 
 
 def correlation(seeds: list[int]) -> None:
     for env_id, (_, _, _, _, algo, kwargs, budget) in selected(TRANSFER):
         for seed in seeds:
-            if done("correlation", env=env_id, seed=seed):
+            if done("correlation", env=env_id, seed=seed, **iq_key("recovered")):
                 continue
             model = trained_iq(env_id, seed)
             # a spread of policies: checkpoints of an RL run on the true reward, and the random policy
@@ -238,8 +247,9 @@ def correlation(seeds: list[int]) -> None:
                 r, t = episode_sums(model, episodes)
                 recovered += r.tolist()
                 true += t.tolist()
-            record(dict(experiment="correlation", env=env_id, seed=seed, pearson=float(np.corrcoef(recovered, true)[0, 1]),
-                        n_policies=len(policies), sums=dict(recovered=recovered, true=true)))  # fmt: skip
+            pearson = float(np.corrcoef(recovered, true)[0, 1])
+            record(dict(experiment="correlation", env=env_id, seed=seed, pearson=pearson, n_policies=len(policies),
+                        sums=dict(recovered=recovered, true=true), **iq_key("recovered")))  # fmt: skip
 
 
 # ------------------------------------------------------------------ state-only rewards in a maze
@@ -291,6 +301,16 @@ def shifted(seeds: list[int]) -> None:
                         unshifted_return=float(plain)))  # fmt: skip
 
 
+def parse_value(text: str) -> Any:
+    """A ``--iq-set`` value: a number or a boolean where it reads as one, else the string."""
+    for convert in (int, float):
+        try:
+            return convert(text)
+        except ValueError:
+            pass
+    return {"True": True, "False": False, "None": None}.get(text, text)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument(
@@ -298,8 +318,16 @@ def main() -> None:
     )
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--env", nargs="+", default=[], help="transfer, correlation: only these envs")
+    parser.add_argument(
+        "--iq-set", action="append", default=[], metavar="KEY=VALUE", help="transfer, correlation: an IQ-Learn argument"
+    )
     args = parser.parse_args()
     ENVS[:] = args.env
+    for item in args.iq_set:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"--iq-set {item!r}: expected KEY=VALUE")
+        IQ_OVERRIDES[key] = parse_value(value)
     th.set_num_threads(1)
     MODELS.mkdir(parents=True, exist_ok=True)
     if args.experiment == "report":

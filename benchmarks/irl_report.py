@@ -81,19 +81,25 @@ def gridworld_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
     return [*lines, "", "![Grid world rewards](images/irl_gridworld.png)"]
 
 
+def _iq_setting(row: dict[str, Any]) -> str:
+    overrides = row.get("iq_overrides") or {}
+    return ", ".join(f"{key}={value}" for key, value in sorted(overrides.items())) or "default"
+
+
 def transfer_table(rows: list[dict[str, Any]]) -> list[str]:
     runs = [r for r in rows if r["experiment"] == "transfer"]
     if not runs:
         return []
-    lines = ["| env | algorithm, budget | trained on the recovered reward | trained on the true reward | seeds |",
-             "|---|---|---|---|---|"]  # fmt: skip
+    lines = ["| env | IQ-Learn setting | algorithm, budget | on the recovered reward | on the true reward (seeds) | seeds |",
+             "|---|---|---|---|---|---|"]  # fmt: skip
     for env in sorted({r["env"] for r in runs}):
-        rec = [r["mean_return"] for r in runs if r["env"] == env and r["reward"] == "recovered"]
         true = [r["mean_return"] for r in runs if r["env"] == env and r["reward"] == "true"]
         first = next(r for r in runs if r["env"] == env)
-        lines.append(
-            f"| {env} | {first['algo']}, {first['budget']:,} steps | {_mean_std(rec)} | {_mean_std(true)} | {len(rec)} |"
-        )
+        recovered = [r for r in runs if r["env"] == env and r["reward"] == "recovered"]
+        for setting in sorted({_iq_setting(r) for r in recovered}, key=lambda name: (name != "default", name)):
+            rec = [r["mean_return"] for r in recovered if _iq_setting(r) == setting]
+            lines.append(f"| {env} | {setting} | {first['algo']}, {first['budget']:,} steps | {_mean_std(rec)} | "
+                         f"{_mean_std(true)} ({len(true)}) | {len(rec)} |")  # fmt: skip
     return lines
 
 
@@ -102,14 +108,21 @@ def correlation_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
     if not runs:
         return []
     paper = {"CartPole-v1": "0.99", "LunarLander-v3": "0.92", "Hopper-v5": "0.99", "HalfCheetah-v5": "0.86"}
-    lines = ["| env | Pearson correlation (per seed) | policies x episodes | paper |", "|---|---|---|---|"]
+    lines = [
+        "| env | IQ-Learn setting | Pearson correlation (per seed) | policies x episodes | paper |",
+        "|---|---|---|---|---|",
+    ]
     by_env: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in runs:
         by_env[r["env"]].append(r)
-    for env, rs in sorted(by_env.items()):
-        per_seed = ", ".join(f"{r['pearson']:.2f}" for r in sorted(rs, key=lambda r: r["seed"]))
-        mean = np.mean([r["pearson"] for r in rs])
-        lines.append(f"| {env} | {mean:.2f} ({per_seed}) | {rs[0]['n_policies']} x 5 | {paper.get(env, '-')} |")
+    for env, env_rows in sorted(by_env.items()):
+        for setting in sorted({_iq_setting(r) for r in env_rows}, key=lambda name: (name != "default", name)):
+            rs = [r for r in env_rows if _iq_setting(r) == setting]
+            per_seed = ", ".join(f"{r['pearson']:.2f}" for r in sorted(rs, key=lambda r: r["seed"]))
+            mean = np.mean([r["pearson"] for r in rs])
+            lines.append(
+                f"| {env} | {setting} | {mean:.2f} ({per_seed}) | {rs[0]['n_policies']} x 5 | {paper.get(env, '-')} |"
+            )
     import matplotlib
 
     matplotlib.use("Agg")
@@ -117,9 +130,10 @@ def correlation_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
 
     fig, axes = plt.subplots(1, len(by_env), figsize=(4 * len(by_env), 3.4), squeeze=False)
     for ax, (env, rs) in zip(axes[0], sorted(by_env.items()), strict=True):
+        rs = sorted(rs, key=lambda r: (_iq_setting(r) != "default", r["seed"]))  # the first default seed
         sums = rs[0]["sums"]
         ax.scatter(sums["true"], sums["recovered"], s=10)
-        ax.set_title(f"{env}, seed {rs[0]['seed']}: r = {rs[0]['pearson']:.2f}", fontsize=9)
+        ax.set_title(f"{env} ({_iq_setting(rs[0])}), seed {rs[0]['seed']}: r = {rs[0]['pearson']:.2f}", fontsize=9)
         ax.set_xlabel("true return")
         ax.set_ylabel("recovered return")
     fig.tight_layout()

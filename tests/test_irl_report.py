@@ -1,0 +1,48 @@
+"""The tables of ``docs/irl.md`` from results rows: runs of different IQ-Learn settings are never averaged together."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+irl_report = pytest.importorskip("irl_report")
+
+
+def transfer_row(reward: str, seed: int, mean_return: float, overrides: dict | None = None) -> dict:
+    row = dict(experiment="transfer", env="CartPole-v1", reward=reward, seed=seed, algo="PPO", budget=1000,
+               mean_return=mean_return)  # fmt: skip
+    if reward == "recovered":
+        row["iq_overrides"] = overrides
+    return row
+
+
+def test_transfer_table_keeps_iq_settings_apart_and_shares_the_true_reward_runs():
+    rows = [
+        transfer_row("true", 0, 500.0),
+        transfer_row("true", 1, 400.0),
+        transfer_row("recovered", 0, 10.0),
+        transfer_row("recovered", 1, 20.0),
+        transfer_row("recovered", 0, 300.0, {"terminal_value": "learned"}),
+    ]
+    lines = irl_report.transfer_table(rows)
+    default = next(line for line in lines if "| default |" in line)
+    learned = next(line for line in lines if "terminal_value=learned" in line)
+    assert "15.0 +- 5.0" in default and default.endswith("| 2 |")
+    assert "300.0 +- 0.0" in learned and learned.endswith("| 1 |")
+    assert "450.0 +- 50.0 (2)" in default and "450.0 +- 50.0 (2)" in learned
+
+
+def test_correlation_table_keeps_iq_settings_apart(tmp_path):
+    sums = dict(recovered=[0.0, 1.0, 2.0], true=[0.0, 1.0, 3.0])
+    learned = {"terminal_value": "learned"}
+    rows = [
+        dict(experiment="correlation", env="CartPole-v1", seed=0, pearson=0.5, n_policies=3, sums=sums),
+        dict(experiment="correlation", env="CartPole-v1", seed=0, pearson=0.9, n_policies=3, sums=sums, iq_overrides=learned),
+    ]
+    lines = irl_report.correlation_table(rows, tmp_path)
+    assert any("| default | 0.50 (0.50)" in line for line in lines)
+    assert any("| terminal_value=learned | 0.90 (0.90)" in line for line in lines)
+    assert (tmp_path / "irl_correlation.png").exists()
