@@ -208,6 +208,13 @@ def iq_key(reward: str) -> dict[str, Any]:
 def transfer(seeds: list[int]) -> None:
     for env_id, (_, _, _, _, algo, kwargs, budget) in selected(TRANSFER):
         for seed in seeds:
+            # the imitation policy whose reward is transferred, scored as the learners are
+            if not done("transfer", env=env_id, reward="source", seed=seed, **iq_key("recovered")):
+                eval_env = make_vec_env(env_id, n_envs=10, seed=5000 + seed)
+                mean, std = evaluate_policy(trained_iq(env_id, seed), eval_env, n_eval_episodes=50, deterministic=True)
+                record(dict(experiment="transfer", env=env_id, reward="source", seed=seed, algo="IQLearn",
+                            budget=TRANSFER[env_id][3], mean_return=float(mean), std_return=float(std),
+                            **iq_key("recovered")))  # fmt: skip
             for reward in ("recovered", "true"):
                 if done("transfer", env=env_id, reward=reward, seed=seed, **iq_key(reward)):
                     continue

@@ -90,16 +90,19 @@ def transfer_table(rows: list[dict[str, Any]]) -> list[str]:
     runs = [r for r in rows if r["experiment"] == "transfer"]
     if not runs:
         return []
-    lines = ["| env | IQ-Learn setting | algorithm, budget | on the recovered reward | on the true reward (seeds) | seeds |",
-             "|---|---|---|---|---|---|"]  # fmt: skip
+    lines = ["| env | IQ-Learn setting | IQ-Learn's own policy | algorithm, budget | on the recovered reward "
+             "| on the true reward (seeds) | seeds |", "|---|---|---|---|---|---|---|"]  # fmt: skip
     for env in sorted({r["env"] for r in runs}):
         true = [r["mean_return"] for r in runs if r["env"] == env and r["reward"] == "true"]
-        first = next(r for r in runs if r["env"] == env)
+        first = next(r for r in runs if r["env"] == env and r["reward"] == "true")
         recovered = [r for r in runs if r["env"] == env and r["reward"] == "recovered"]
         for setting in sorted({_iq_setting(r) for r in recovered}, key=lambda name: (name != "default", name)):
             rec = [r["mean_return"] for r in recovered if _iq_setting(r) == setting]
-            lines.append(f"| {env} | {setting} | {first['algo']}, {first['budget']:,} steps | {_mean_std(rec)} | "
-                         f"{_mean_std(true)} ({len(true)}) | {len(rec)} |")  # fmt: skip
+            source = [
+                r["mean_return"] for r in runs if r["env"] == env and r["reward"] == "source" and _iq_setting(r) == setting
+            ]
+            lines.append(f"| {env} | {setting} | {_mean_std(source)} | {first['algo']}, {first['budget']:,} steps | "
+                         f"{_mean_std(rec)} | {_mean_std(true)} ({len(true)}) | {len(rec)} |")  # fmt: skip
     return lines
 
 

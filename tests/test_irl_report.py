@@ -26,11 +26,13 @@ def test_transfer_table_keeps_iq_settings_apart_and_shares_the_true_reward_runs(
         transfer_row("recovered", 0, 10.0),
         transfer_row("recovered", 1, 20.0),
         transfer_row("recovered", 0, 300.0, {"terminal_value": "learned"}),
+        transfer_row("source", 0, 120.0) | {"iq_overrides": None},
     ]
     lines = irl_report.transfer_table(rows)
     default = next(line for line in lines if "| default |" in line)
     learned = next(line for line in lines if "terminal_value=learned" in line)
     assert "15.0 +- 5.0" in default and default.endswith("| 2 |")
+    assert "| default | 120.0 +- 0.0 |" in default  # IQ-Learn's own policy
     assert "300.0 +- 0.0" in learned and learned.endswith("| 1 |")
     assert "450.0 +- 50.0 (2)" in default and "450.0 +- 50.0 (2)" in learned
 
