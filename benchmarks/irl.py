@@ -36,6 +36,7 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from baselines import BC
+from grid import parse_overrides
 from provenance import provenance
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.callbacks import CheckpointCallback
@@ -308,16 +309,6 @@ def shifted(seeds: list[int]) -> None:
                         unshifted_return=float(plain)))  # fmt: skip
 
 
-def parse_value(text: str) -> Any:
-    """A ``--iq-set`` value: a number or a boolean where it reads as one, else the string."""
-    for convert in (int, float):
-        try:
-            return convert(text)
-        except ValueError:
-            pass
-    return {"True": True, "False": False, "None": None}.get(text, text)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument(
@@ -330,11 +321,10 @@ def main() -> None:
     )
     args = parser.parse_args()
     ENVS[:] = args.env
-    for item in args.iq_set:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise SystemExit(f"--iq-set {item!r}: expected KEY=VALUE")
-        IQ_OVERRIDES[key] = parse_value(value)
+    bad = [item for item in args.iq_set if "=" not in item or item.startswith("=")]
+    if bad:
+        raise SystemExit(f"--iq-set {bad[0]!r}: expected KEY=VALUE")
+    IQ_OVERRIDES.update(parse_overrides(args.iq_set))
     th.set_num_threads(1)
     MODELS.mkdir(parents=True, exist_ok=True)
     if args.experiment == "report":
