@@ -136,6 +136,17 @@ UNLISTED = [
     for env in ("InvertedDoublePendulum-v5", "MountainCarContinuous-v0")
     for n in (1, 3)
 ]
+#: Online soft-Q with the library defaults on an env whose episodes end on failure: CartPole-v1 online is not an entry of
+#: hyperparams/iq.yml (its entry is offline), so these runs show what a user of a discrete env meets. Two tuning
+#: experts: the PPO one balances at the track centre, where episodes start, the DQN one (like the report expert) away
+#: from it.
+ONLINE_DISCRETE = [
+    Cell("CartPole-v1", demos, 1, 1, True, 50_000, split, config="defaults")
+    for split, demos in (("tune", "CartPole-v1_ppo"), ("tune", "CartPole-v1"), ("report", "CartPole-v1_ppo-s1"))
+] + [
+    # the online soft-Q entry of hyperparams/iq.yml, whose episodes end at the goal (one expert: a tuning cell)
+    Cell("MountainCar-v0", "MountainCar-v0", 1, 1, True, 100_000, "tune"),
+]
 
 #: suite -> (cells, methods, seeds of a cell)
 SUITES: dict[str, tuple[list[Cell], tuple[str, ...]]] = {
@@ -146,14 +157,18 @@ SUITES: dict[str, tuple[list[Cell], tuple[str, ...]]] = {
     "mujoco-report": (MUJOCO, ("iq", "sqil", "bc")),
     "unlisted-report": (UNLISTED, ("iq", "bc", "sqil")),
     "state-only": (STATE_ONLY, ("iq",)),
+    "online-discrete-tune": ([c for c in ONLINE_DISCRETE if c.split == "tune"], ("iq", "bc", "sqil")),
+    "online-discrete-report": ([c for c in ONLINE_DISCRETE if c.split == "report"], ("iq", "bc", "sqil")),
 }
 
-#: The paper's figures for a cell (IQ chi^2, BC), by (env, demos): Fig. 2 offline (read off the plot), Table 3 online.
-PAPER: dict[tuple[str, int], tuple[float | None, float | None]] = {
-    ("CartPole-v1", 1): (459, 173), ("CartPole-v1", 3): (485, 302), ("CartPole-v1", 10): (500, 450),
-    ("Acrobot-v1", 1): (-82, -160), ("Acrobot-v1", 3): (-75, -90), ("Acrobot-v1", 10): (-75, -75),
-    ("LunarLander-v3", 1): (127, -50), ("LunarLander-v3", 3): (239, 69), ("LunarLander-v3", 10): (285, 252),
-    ("Hopper-v5", 1): (3546, None), ("HalfCheetah-v5", 1): (5077, None), ("Walker2d-v5", 1): (5134, None),
+#: The paper's figures for a cell (IQ chi^2, BC), by (env, demos, online): Fig. 2 offline (read off the plot),
+#: Table 3 online.
+PAPER: dict[tuple[str, int, bool], tuple[float | None, float | None]] = {
+    ("CartPole-v1", 1, False): (459, 173), ("CartPole-v1", 3, False): (485, 302), ("CartPole-v1", 10, False): (500, 450),
+    ("Acrobot-v1", 1, False): (-82, -160), ("Acrobot-v1", 3, False): (-75, -90), ("Acrobot-v1", 10, False): (-75, -75),
+    ("LunarLander-v3", 1, False): (127, -50), ("LunarLander-v3", 3, False): (239, 69),
+    ("LunarLander-v3", 10, False): (285, 252),
+    ("Hopper-v5", 1, True): (3546, None), ("HalfCheetah-v5", 1, True): (5077, None), ("Walker2d-v5", 1, True): (5134, None),
 }  # fmt: skip
 
 

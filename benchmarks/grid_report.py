@@ -86,8 +86,8 @@ def describe(key: tuple[Any, ...]) -> str:
     return f"{env} | {n_demos} {'demo' if n_demos == 1 else 'demos'}, {stride} | {mode}, {settings} | `{demos}`"
 
 
-def paper_figure(env: str, n_demos: int, method: str) -> str:
-    figures = PAPER.get((env, n_demos))
+def paper_figure(env: str, n_demos: int, online: bool, method: str) -> str:
+    figures = PAPER.get((env, n_demos, online))
     if figures is None:
         return ""
     value = figures[0] if method == "iq" else figures[1] if method == "bc" else None
@@ -111,7 +111,7 @@ def table(groups: dict, keys: list, variants: set[str] | None, with_variant: boo
             lines.append(
                 f"| {cells} {s['final']:.1f} +- {s['final_std']:.1f} | {s['best']:.1f} "
                 f"| {s['nfinal']:.2f} +- {s['nfinal_std']:.2f} | {s['nbest']:.2f} | {s['ratio']:.2f} | {s['seeds']} "
-                f"| {paper_figure(key[0], key[3], method)} |"
+                f"| {paper_figure(key[0], key[3], key[5], method)} |"
                 + ((f" {s['nselected']:.2f} |" if s["nselected"] is not None else " - |") if with_variant else "")
             )
     return lines

@@ -64,3 +64,19 @@ def test_every_benchmark_command_prints_its_help():
                 [sys.executable, script.name, *command, "--help"], cwd=script.parent, capture_output=True, text=True
             )
             assert result.returncode == 0, (script.name, command, result.stderr[-2000:])
+
+
+def test_every_suite_names_shipped_demos_and_settings_that_resolve():
+    # A cell whose demo file is missing or whose env has no YAML entry would only fail hours into a suite run.
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import grid as grid_module
+
+    for name, (cells, methods) in grid_module.SUITES.items():
+        assert cells and methods, name
+        for cell in cells:
+            assert grid_module.expert_data_path(cell.demos).is_file(), (name, cell)
+            assert cell.split in ("tune", "report"), (name, cell)
+            if cell.config == "yaml":
+                assert grid_module.yaml_settings(cell.env_id), (name, cell)
+            else:
+                assert cell.config == "defaults" and grid_module.settings_of(cell, {}) == {}, (name, cell)

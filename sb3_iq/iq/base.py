@@ -100,7 +100,8 @@ class IQLearn(OffPolicyAlgorithm):
       the actor taking the SAC step towards ``exp(Q/alpha)`` (Lemma A.4).
 
     Defaults left as ``None`` are filled per variant from the authors' reported settings (Appendix D):
-    soft-Q: critic lr 1e-4, batch 32 per source, hard target copy every 4 updates online; offline, where the
+    soft-Q: critic lr 1e-4, batch 32 per source; online, hard target copies every 4 updates and the learned value of
+    absorbing states (``terminal_value="learned"``); offline, where the
     authors use no target network, a soft one (tau 0.005 every update) and weight decay 1e-4, which keep the final
     policy from collapsing on tiny demo sets;
     SAC-style: critic and actor lr 3e-4 (the authors use 3e-5 for the actor on harder tasks), batch 256 per
@@ -163,8 +164,10 @@ class IQLearn(OffPolicyAlgorithm):
         value of an absorbing state that the episode moves into (one parameter per Q-network), with the absorbing
         state's own transitions in the objective (LS-IQ, Al-Hafez et al. 2023; see
         :func:`sb3_iq.iq.losses.with_absorbing_rows`). It is learned from the difference between expert and agent
-        terminations, so it matters online; offline with a target network (the default) only the chi^2 term of the
-        absorbing state's own rows reaches it and it stays at 0, as ``"zero"``
+        terminations, so it matters online; offline with a target network only the chi^2 term of the absorbing state's
+        own rows reaches it and it stays at 0, as ``"zero"``. None: ``"learned"`` for soft-Q online, where with
+        ``"zero"`` an agent on an env that ends episodes on failure can learn to end them at once, ``"zero"``
+        otherwise
     :param target_clip: clip the bootstrapped V(s') to ``[-target_clip, target_clip]`` (LS-IQ), or ``"auto"``:
         ``(r_max + alpha H_max) / (1 - gamma)`` with r_max the bound on the implicit reward that the divergence and
         its regulariser imply (chi^2 and TV only, :func:`sb3_iq.iq.losses.reward_bound`); None: no clip
@@ -243,7 +246,7 @@ class IQLearn(OffPolicyAlgorithm):
         use_target_network: bool | None = None,
         target_update_interval: int | None = None,
         lambda_gp: float = 10.0,
-        terminal_value: str = "zero",
+        terminal_value: str | None = None,
         target_clip: float | str | None = None,
         averaged_policy_tau: float | None = None,
         weight_decay: float | None = None,
@@ -314,7 +317,7 @@ class IQLearn(OffPolicyAlgorithm):
             target_update_interval if target_update_interval is not None else defaults["target_update_interval"]
         )
         self.lambda_gp = lambda_gp
-        self.terminal_value = terminal_value
+        self.terminal_value = terminal_value if terminal_value is not None else defaults.get("terminal_value", "zero")
         self.target_clip = target_clip
         self.averaged_policy_tau = averaged_policy_tau
         self.weight_decay = _resolve_weight_decay(weight_decay, policy_kwargs, defaults.get("weight_decay", 0.0))
@@ -349,6 +352,8 @@ class IQLearn(OffPolicyAlgorithm):
             raise ValueError(f"terminal_value must be 'zero', 'learned' or 'soft', got {self.terminal_value!r}")
         if self.terminal_value == "soft" and self.gamma >= 1:
             raise ValueError("terminal_value='soft' is alpha H_max / (1 - gamma): it needs gamma < 1")
+        if self.terminal_value == "learned" and self.gamma >= 1:
+            raise ValueError("terminal_value='learned' learns (1 - gamma) V of the absorbing state: it needs gamma < 1")
         clip = self.target_clip
         if clip is not None and clip != "auto" and (isinstance(clip, str) or not float(clip) > 0):
             raise ValueError(f"target_clip must be a number > 0, 'auto' or None, got {self.target_clip!r}")

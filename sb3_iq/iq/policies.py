@@ -27,11 +27,17 @@ from stable_baselines3.sac.policies import MultiInputPolicy as SACMultiInputPoli
 from torch import nn
 
 
-def terminal_value_of(network: nn.Module) -> th.Tensor:
-    """The learned ``terminal_value`` parameter of a Q-network or critic (``terminal_value="learned"``)."""
-    value = network.terminal_value
-    assert isinstance(value, th.Tensor), "the network has no learned terminal value"
-    return value
+def terminal_value_of(network: nn.Module, gamma: float) -> th.Tensor:
+    """The learned value ``V_a`` of the absorbing state after a termination (``terminal_value="learned"``).
+
+    The network's parameter is the absorbing state's own implicit reward ``r_a = (1 - gamma) V_a``, not ``V_a``:
+    Adam moves a parameter by about its learning rate per step whatever the gradient's size, and ``V_a`` lives on the
+    scale of the Q-values, ``1 / (1 - gamma)`` times that of the rewards. Learned directly at the soft-Q learning rate
+    1e-4, ``V_a`` could move at most about 5 in 5e4 updates: too slow to matter.
+    """
+    reward = network.absorbing_reward
+    assert isinstance(reward, th.Tensor), "the network has no learned terminal value"
+    return reward / (1.0 - gamma)
 
 
 class SoftQPolicy(DQNPolicy):
@@ -106,8 +112,8 @@ class SoftQPolicy(DQNPolicy):
     def make_q_net(self) -> QNetwork:
         q_net = super().make_q_net()
         if self.learned_terminal_value:
-            # V of the absorbing state after a termination: learned with the network, copied with its target
-            q_net.register_parameter("terminal_value", nn.Parameter(th.zeros(1, device=self.device)))
+            # (1 - gamma) V of the absorbing state after a termination: learned with the network, copied with its target
+            q_net.register_parameter("absorbing_reward", nn.Parameter(th.zeros(1, device=self.device)))
         return q_net
 
     def q_values(self, obs: PyTorchObs, target: bool = False, average: bool = False) -> th.Tensor:
@@ -217,7 +223,7 @@ class _SACOptions:
         critic = super().make_critic(features_extractor)  # type: ignore[misc]
         if self.learned_terminal_value:
             n_critics = int(self.critic_kwargs["n_critics"])
-            critic.register_parameter("terminal_value", nn.Parameter(th.zeros(n_critics, device=critic.device)))
+            critic.register_parameter("absorbing_reward", nn.Parameter(th.zeros(n_critics, device=critic.device)))
         return critic
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:

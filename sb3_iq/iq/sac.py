@@ -129,7 +129,8 @@ class IQLearnSAC(IQLearn):
             learned_terminal = self.terminal_value == "learned"
             terminal_target = None
             if learned_terminal and self.use_target_network:
-                terminal_target = terminal_value_of(self.critic_target).detach().min()  # the min over targets, as V(s')
+                # the min over the targets, as for V(s')
+                terminal_target = terminal_value_of(self.critic_target, self.gamma).detach().min()
             per_critic = [
                 self._critic_objective(
                     q_sa[i],
@@ -137,7 +138,7 @@ class IQLearnSAC(IQLearn):
                     next_values[i],
                     batch,
                     None if initial_values is None else initial_values[i],
-                    terminal_value_of(self.critic)[i] if learned_terminal else None,
+                    terminal_value_of(self.critic, self.gamma)[i] if learned_terminal else None,
                     terminal_target,
                 )
                 for i in range(q_data.shape[0])
@@ -195,7 +196,7 @@ class IQLearnSAC(IQLearn):
 
     def _terminal_value_for_rewards(self) -> th.Tensor | None:
         if self.terminal_value == "learned":
-            return terminal_value_of(self.critic).min()
+            return terminal_value_of(self.critic, self.gamma).min()
         return super()._terminal_value_for_rewards()
 
     def _q_and_next_value(

@@ -32,7 +32,11 @@ class IQLearnSoftQ(IQLearn):
         # the authors use none. Without one, the gradient of the chi^2 term flows through V(s') and, on a few
         # dozen demo transitions, drags the policy off the expert's actions late in training: offline CartPole
         # from one demo reached 457-500 on 4 seeds of 5 and ended at a random policy's return on all 5 (docs/benchmarks.md).
-        online=dict(tau=1.0, target_update_interval=4, use_target_network=True),
+        # Online, the learned absorbing value (LS-IQ): with V = 0 after a termination and the chi^2 reward negative
+        # away from the expert's states, ending an episode is worth more than going on, and on CartPole from one demo
+        # (tuning demos, 5e4 steps) one seed of five learned to fall at once (final 21; mean over five 306.0). With the
+        # learned value: mean 443.6, worst seed 390.7 (docs/benchmarks.md).
+        online=dict(tau=1.0, target_update_interval=4, use_target_network=True, terminal_value="learned"),
         # Offline, weight decay too: once the demo actions are fitted the cross-entropy part of the loss vanishes and
         # the Q-values keep growing (offline LunarLander, one demo, no weight decay: the Q-gap between actions at states
         # off the demos went from 0.9 to 4671 over 1e5 updates and the return from 268 to -583; with 1e-4 the gap
@@ -98,9 +102,9 @@ class IQLearnSoftQ(IQLearn):
                 q_sa = th.cat([(pi * q_s[:n]).sum(dim=1), q_sa[n:]])
             terminal_value, terminal_value_target = None, None
             if self.terminal_value == "learned":
-                terminal_value = terminal_value_of(self.q_net)
+                terminal_value = terminal_value_of(self.q_net, self.gamma)
                 if self.use_target_network:
-                    terminal_value_target = terminal_value_of(self.q_net_target).detach()
+                    terminal_value_target = terminal_value_of(self.q_net_target, self.gamma).detach()
             terms = self._critic_objective(
                 q_sa, values, next_values, batch, initial_values, terminal_value, terminal_value_target
             )
@@ -143,7 +147,9 @@ class IQLearnSoftQ(IQLearn):
         return math.log(int(self.action_space.n))
 
     def _terminal_value_for_rewards(self) -> th.Tensor | None:
-        return terminal_value_of(self.q_net) if self.terminal_value == "learned" else super()._terminal_value_for_rewards()
+        if self.terminal_value == "learned":
+            return terminal_value_of(self.q_net, self.gamma)
+        return super()._terminal_value_for_rewards()
 
     def _q_and_next_value(
         self, obs: PyTorchObs, actions: th.Tensor | None, next_obs: PyTorchObs

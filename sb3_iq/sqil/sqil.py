@@ -95,6 +95,7 @@ class SQIL(IQLearn):
             target_entropy=target_entropy,
             use_target_network=True,
             target_update_interval=target_update_interval,
+            terminal_value="zero",  # SQIL's targets end at a termination: (1 - terminated) gamma V(s')
             observation_space=observation_space,
             action_space=action_space,
             stats_window_size=stats_window_size,

@@ -127,9 +127,9 @@ def test_the_terminal_value_is_learned_from_terminations():
         policy_kwargs=TINY,
         seed=0,
     )
-    before = terminal_value_of(model.q_net).item()
+    before = terminal_value_of(model.q_net, model.gamma).item()
     model.learn(300)
-    after = terminal_value_of(model.q_net).item()
+    after = terminal_value_of(model.q_net, model.gamma).item()
     assert before == 0.0 and after != 0.0
     # recover_reward uses it after a termination: r = Q(s, a) - gamma V_a
     rows = np.flatnonzero(demos.terminated)
@@ -242,3 +242,31 @@ def test_soft_terminal_value_is_the_absorbing_states_soft_value(discrete, cartpo
 def test_soft_terminal_value_needs_gamma_below_one(cartpole_demos):
     with pytest.raises(ValueError, match="needs gamma < 1"):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=False, terminal_value="soft", gamma=1.0)
+
+
+def test_the_learned_terminal_value_is_the_absorbing_reward_over_one_minus_gamma():
+    # Adam moves a parameter by about its learning rate per step: the parameter is the absorbing state's reward
+    # (1 - gamma) V_a, on the implicit rewards' scale, so that V_a itself moves at the pace of the Q-values.
+    env = gym.make("CartPole-v1")
+    model = IQLearn("MlpPolicy", env, expert_data=random_demos(env, n_episodes=2), online=True, gamma=0.9,
+                    terminal_value="learned", policy_kwargs=TINY, seed=0)  # fmt: skip
+    with th.no_grad():
+        model.q_net.absorbing_reward.fill_(0.5)
+    assert terminal_value_of(model.q_net, model.gamma).item() == pytest.approx(5.0)
+    with pytest.raises(ValueError, match="needs gamma < 1"):
+        IQLearn("MlpPolicy", env, expert_data=random_demos(env, n_episodes=2), gamma=1.0, terminal_value="learned")
+
+
+def test_the_terminal_value_defaults_to_learned_for_soft_q_online_only(cartpole_demos, pendulum_demos):
+    from sb3_iq import SQIL
+
+    cartpole, pendulum = gym.make("CartPole-v1"), gym.make("Pendulum-v1")
+    kwargs = dict(policy_kwargs=TINY, learning_starts=0)
+    assert IQLearn("MlpPolicy", cartpole, expert_data=cartpole_demos, online=True, **kwargs).terminal_value == "learned"
+    offline = IQLearn("MlpPolicy", cartpole, expert_data=cartpole_demos, online=False, policy_kwargs=TINY)
+    assert offline.terminal_value == "zero"
+    assert IQLearn("MlpPolicy", pendulum, expert_data=pendulum_demos, online=True, **kwargs).terminal_value == "zero"
+    # SQIL's own targets stop at a termination
+    assert SQIL("MlpPolicy", cartpole, expert_data=cartpole_demos, **kwargs).terminal_value == "zero"
+    chosen = IQLearn("MlpPolicy", cartpole, expert_data=cartpole_demos, online=True, terminal_value="zero", **kwargs)
+    assert chosen.terminal_value == "zero"
