@@ -165,3 +165,25 @@ def test_offline_chi2_objective_matches_eq_12():
     by_hand = by_hand + (v - gamma * (1 - done) * v_next).mean()
     assert total.item() == pytest.approx(by_hand.item())
     assert total.item() == pytest.approx((-(q - v) + (q - gamma * (1 - done) * v_next) ** 2 / (4 * alpha)).mean().item())
+
+
+def test_offline_chi2_objective_is_scaled_cloning_plus_a_zero_reward_soft_td_error():
+    # Offline (value term "expert", chi^2 on the expert's samples, V(s') from a target network) Eq. 9 is, per demo
+    # transition, alpha * (-log pi(a|s)) + (Q(s, a) - gamma V_target(s'))^2 / (4 alpha_chi): behavioural cloning of
+    # softmax(Q / alpha) plus a soft TD error with reward 0. The V(s') parts of the two terms cancel.
+    gen = th.Generator().manual_seed(0)
+    q = th.randn(6, 3, generator=gen, dtype=th.float64)
+    actions = th.tensor([0, 2, 1, 1, 0, 2])
+    next_values = th.randn(6, generator=gen, dtype=th.float64)  # from the target network: constants here
+    terminated, gamma, alpha, alpha_chi = th.zeros(6, dtype=th.float64), 0.99, 0.3, 0.5
+    q_sa = q.gather(1, actions[:, None]).flatten()
+    values = losses.soft_value_discrete(q, alpha)
+    rewards = losses.implicit_reward(q_sa, next_values, terminated, gamma)
+    loss = (
+        losses.expert_term(rewards, "chi2", alpha_chi, chi2_on_expert=False)
+        + losses.chi2_regularizer(rewards, alpha_chi)
+        + losses.value_difference_term(values, next_values, terminated, gamma)
+    )
+    nll = -th.log_softmax(q / alpha, dim=1).gather(1, actions[:, None]).flatten()
+    expected = (alpha * nll).mean() + ((q_sa - gamma * next_values) ** 2).mean() / (4 * alpha_chi)
+    assert th.allclose(loss, expected)
