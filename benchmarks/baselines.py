@@ -37,6 +37,7 @@ class BC:
     :param activation_fn: activation of the discrete network (the continuous actor is SAC's, ReLU)
     :param learning_rate: Adam's step size
     :param seed: seed of the initialisation and of the batches
+    :param weight_decay: Adam's L2 penalty (0: none, the plain baseline)
     """
 
     def __init__(
@@ -47,6 +48,7 @@ class BC:
         activation_fn: type[th.nn.Module],
         learning_rate: float,
         seed: int,
+        weight_decay: float = 0.0,
     ) -> None:
         th.manual_seed(seed)
         self.action_space = action_space
@@ -58,7 +60,7 @@ class BC:
         else:
             self.policy = SACPolicy(observation_space, action_space, lambda _: learning_rate, net_arch=net_arch)
             self.net = self.policy.actor
-        self.optimizer = th.optim.Adam(self.net.parameters(), lr=learning_rate)
+        self.optimizer = th.optim.Adam(self.net.parameters(), lr=learning_rate, weight_decay=weight_decay)
 
     def _targets(self, demos: ExpertData) -> tuple[th.Tensor, th.Tensor]:
         obs = th.as_tensor(np.array(demos.obs), dtype=th.float32).flatten(1)  # (N, obs_dim)

@@ -58,6 +58,9 @@ REPO = Path(__file__).resolve().parents[1]
 #: IQ-Learn keys that SQIL does not take, and RL Zoo / demo keys of hyperparams/iq.yml that no algorithm takes here.
 IQ_ONLY = ("divergence", "alpha_chi", "value_term", "chi2_on_agent", "use_target_network", "lambda_gp", "online")
 IQ_ONLY += ("terminal_value", "target_clip", "averaged_policy_tau")
+#: Settings of the BC baseline alone (``--set bc_weight_decay=X``), kept apart from IQ-Learn's ``weight_decay`` so that
+#: the plain baseline does not pick up the YAML's value for IQ-Learn.
+BC_ONLY = ("bc_weight_decay",)
 NOT_ALGORITHM = ("n_timesteps", "policy", "normalize", "n_envs", "env_wrapper", "frame_stack", "callback")
 DEMO_KEYS = ("expert_data", "n_expert_trajectories", "expert_subsample", "expert_subsample_jitter")
 FINAL_EPISODES, CURVE_EPISODES = 50, 10
@@ -203,14 +206,16 @@ def budget_of(cell: Cell, quick: bool) -> int:
 
 
 def load_demos(cell: Cell, seed: int) -> ExpertData:
-    """The cell's demos as a run with this seed sees them: its trajectories, subsampled (and jittered) by seed."""
-    return ExpertData.load(
+    """The cell's demos as a run with this seed sees them: its trajectories, subsampled (and jittered) by seed, and
+    without their actions in a state-only cell."""
+    demos = ExpertData.load(
         expert_data_path(cell.demos),
         n_trajectories=cell.n_demos,
         subsample=cell.subsample,
         subsample_jitter=cell.jitter,
         seed=seed,
     )
+    return demos.without_actions() if cell.state_only else demos
 
 
 def expert_return(cell: Cell) -> float:
@@ -285,7 +290,7 @@ def train(
         demos = demos.split(HOLDOUT_FRACTION, seed=seed)[0]
     if method in ("iq", "sqil"):
         algo = IQLearn if method == "iq" else SQIL
-        kwargs = dict(settings)
+        kwargs = {key: value for key, value in settings.items() if key not in BC_ONLY}
         if method == "sqil":
             kwargs = {key: value for key, value in kwargs.items() if key not in IQ_ONLY}
         else:
@@ -304,7 +309,8 @@ def train(
     if method == "bc":
         learning_rate = float(settings.get("learning_rate", 1e-4) if discrete else settings.get("actor_learning_rate", 3e-4))
         activation = policy_kwargs.get("activation_fn", th.nn.ELU)
-        bc = BC(env.observation_space, env.action_space, net_arch, activation, learning_rate, seed)
+        weight_decay = float(settings.get("bc_weight_decay", 0.0))
+        bc = BC(env.observation_space, env.action_space, net_arch, activation, learning_rate, seed, weight_decay)
         # As many gradient steps as IQ-Learn takes; the curve counts them in the cell's units (env steps online)
         per_unit = int(settings.get("gradient_steps", 1)) if cell.online else 1
         every_step = every * per_unit
@@ -530,7 +536,13 @@ def main() -> None:
     run.add_argument("--seeds", type=int, nargs="+", default=None, help="default: the cell's own seeds")
     run.add_argument("--env", nargs="+", help="only these envs")
     run.add_argument("--demos", type=int, nargs="+", help="only cells with these numbers of demos")
-    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override an IQ-Learn argument")
+    run.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override an IQ-Learn argument (bc_weight_decay=X: the BC baseline's Adam weight decay)",
+    )
     run.add_argument("--variant", default=None, help="name of the overrides in the tables (default: the overrides)")
     run.add_argument("--jobs", type=int, default=1, help="runs in parallel, one core each")
     run.add_argument(

@@ -184,6 +184,15 @@ def shifted_table(rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def setting_name(rows: list[dict[str, Any]]) -> str:
+    """An ablation's label; the defaults' says which gamma and divergence they resolved to (the YAML may set them)."""
+    variant = rows[0]["variant"]
+    if variant != "default":
+        return str(variant)
+    resolved = rows[0].get("resolved") or {}
+    return f"defaults (gamma {resolved.get('gamma', 0.99):g}, {resolved.get('divergence', 'chi2')})"
+
+
 def plot_ablation(ablation: list[dict[str, Any]], path: Path) -> bool:
     """Mean evaluation curve of each ablated setting beside the defaults' (Fig. 15), one panel per cell."""
     cells = sorted({(r["env_id"], r["n_demos"], r["split"]) for r in ablation})
@@ -199,11 +208,12 @@ def plot_ablation(ablation: list[dict[str, Any]], path: Path) -> bool:
     for ax, cell in zip(axes[0], cells, strict=True):
         rs = [r for r in ablation if (r["env_id"], r["n_demos"], r["split"]) == cell]
         for variant in sorted({r["variant"] for r in rs}):
-            curves = [r["curve"] for r in rs if r["variant"] == variant]
+            same = [r for r in rs if r["variant"] == variant]
+            curves = [r["curve"] for r in same]
             length = min(len(c) for c in curves)
             steps = [point[0] for point in curves[0][:length]]
             mean = np.mean([[point[1] for point in c[:length]] for c in curves], axis=0)
-            name = "defaults (gamma 0.99, chi^2)" if variant == "default" else variant
+            name = setting_name(same)
             ax.plot(steps, mean, label=f"{name} ({len(curves)} seeds)")
         ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: f"{x / 1000:.0f}k"))
         ax.set_title(f"{cell[0]}, {cell[1]} demo(s), {cell[2]} demos", fontsize=9)
@@ -233,8 +243,12 @@ def grid_tables(grid_rows: list[dict[str, Any]], images: Path | None = None) -> 
             lines.append(f"| {key[0]} | {key[1]} | {_mean_std([r['final_return'] for r in rs])} | {best:.1f} | "
                          f"{normalised:.2f} | {len(rs)} | {paper.get(key[:2], '-')} |")  # fmt: skip
         out["state"] = lines
-    ablation = [r for r in grid_rows if r["variant"].startswith(("divergence=", "gamma=")) and not r.get("quick")]
-    # beside each ablated cell, IQ-Learn's own runs there with the defaults (gamma 0.99, chi^2)
+    ablation = [
+        r
+        for r in grid_rows
+        if r["variant"].startswith(("divergence=", "gamma=")) and "holdout" not in r["variant"] and not r.get("quick")
+    ]
+    # beside each ablated cell, IQ-Learn's own runs there with the defaults
     ablated = {(r["env_id"], r["n_demos"], r["split"], r["online"]) for r in ablation}
     ablation += [
         r
@@ -248,7 +262,8 @@ def grid_tables(grid_rows: list[dict[str, Any]], images: Path | None = None) -> 
         lines = ["| env | demos | setting | final return | best-of-training | seeds |", "|---|---|---|---|---|---|"]
         for key in sorted({(r["env_id"], r["n_demos"], r["split"], r["variant"]) for r in ablation}):
             rs = [r for r in ablation if (r["env_id"], r["n_demos"], r["split"], r["variant"]) == key]
-            lines.append(f"| {key[0]} ({key[2]} demos) | {key[1]} | {key[3]} | {_mean_std([r['final_return'] for r in rs])} | "
+            final = _mean_std([r["final_return"] for r in rs])
+            lines.append(f"| {key[0]} ({key[2]} demos) | {key[1]} | {setting_name(rs)} | {final} | "
                          f"{np.mean([r['best_return'] for r in rs]):.1f} | {len(rs)} |")  # fmt: skip
         if images is not None and plot_ablation(ablation, images / "irl_ablation.png"):
             lines += ["", "![Ablations: mean evaluation curves](images/irl_ablation.png)"]

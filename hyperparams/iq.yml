@@ -55,6 +55,10 @@ Acrobot-v1:
   expert_data: expert_data/Acrobot-v1.npz
   n_expert_trajectories: 1
   expert_subsample: 5
+  # gamma 0: no V(s') in the objective. With every 5th step kept, each s' is a state the demos never act in, and the
+  # soft TD term towards its unanchored value cost about 20 in return on the tuning demos (one demo, seeds 0-4: -96.4
+  # with gamma 0, -115.3 with 0.99, behavioural cloning -94.8). The recovered reward is then Q(s, a) itself.
+  gamma: 0.0
 
 LunarLander-v3:
   <<: *discrete-offline

@@ -80,3 +80,32 @@ def test_every_suite_names_shipped_demos_and_settings_that_resolve():
                 assert grid_module.yaml_settings(cell.env_id), (name, cell)
             else:
                 assert cell.config == "defaults" and grid_module.settings_of(cell, {}) == {}, (name, cell)
+
+
+def test_the_bc_baseline_takes_its_own_weight_decay_and_iq_learn_ignores_it():
+    # The YAML's weight_decay is IQ-Learn's: the plain baseline must not pick it up, and BC's key must not reach IQLearn.
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import grid as grid_module
+
+    cell = next(cell for cell in grid_module.SUITES["offline-report"][0] if cell.env_id == "CartPole-v1")
+    curve = grid_module.Curve(cell.env_id, 0, 1)
+    settings = grid_module.settings_of(cell, {})
+    assert settings.get("weight_decay", 0) > 0  # the YAML writes IQ-Learn's out
+    plain = grid_module.train(cell, "bc", settings, 0, 4, curve, 100)
+    assert [group["weight_decay"] for group in plain.optimizer.param_groups] == [0.0]
+    decayed = grid_module.train(cell, "bc", {**settings, "bc_weight_decay": 0.01}, 0, 4, curve, 100)
+    assert [group["weight_decay"] for group in decayed.optimizer.param_groups] == [0.01]
+    iq = grid_module.train(cell, "iq", {**settings, "bc_weight_decay": 0.01, "learning_starts": 0}, 0, 4, curve, 100)
+    assert iq.weight_decay == settings["weight_decay"]
+
+
+def test_state_only_cells_train_on_demos_without_actions():
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import grid as grid_module
+
+    cells = grid_module.SUITES["state-only"][0]
+    assert cells and all(cell.state_only for cell in cells)
+    for cell in cells:
+        assert not grid_module.load_demos(cell, 0).has_actions, cell
+    with_actions = next(cell for cell in grid_module.SUITES["online-discrete-report"][0] if cell.env_id == "CartPole-v1")
+    assert grid_module.load_demos(with_actions, 0).has_actions
