@@ -161,7 +161,7 @@ def pointmaze_section(rows: list[dict[str, Any]], images: Path) -> list[str]:
     ax.plot([0.75, 0.75], [-0.6, 0.7], color="white", linewidth=3)
     ax.plot([0.5], [0.5], marker="*", color="red", markersize=14)
     ax.plot([-0.7], [-0.7], marker="o", color="white", markersize=8)
-    ax.set_title("state-only reward r(s, s)")
+    ax.set_title(f"state-only reward r(s, s), seed {run['seed']}")
     fig.colorbar(image, ax=ax, fraction=0.046)
     fig.tight_layout()
     fig.savefig(images / "irl_pointmaze.png", dpi=110)
