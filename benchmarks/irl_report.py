@@ -94,14 +94,17 @@ def transfer_table(rows: list[dict[str, Any]]) -> list[str]:
              "| on the true reward (seeds) | seeds |", "|---|---|---|---|---|---|---|"]  # fmt: skip
     for env in sorted({r["env"] for r in runs}):
         true = [r["mean_return"] for r in runs if r["env"] == env and r["reward"] == "true"]
-        first = next(r for r in runs if r["env"] == env and r["reward"] == "true")
+        # rows land as runs finish: an env may have its IQ-Learn policy scored before any learner has run
+        learners = [r for r in runs if r["env"] == env and r["reward"] in ("recovered", "true")]
+        learner = f"{learners[0]['algo']}, {learners[0]['budget']:,} steps" if learners else "-"
         recovered = [r for r in runs if r["env"] == env and r["reward"] == "recovered"]
-        for setting in sorted({_iq_setting(r) for r in recovered}, key=lambda name: (name != "default", name)):
+        settings = {_iq_setting(r) for r in runs if r["env"] == env and r["reward"] in ("recovered", "source")}
+        for setting in sorted(settings, key=lambda name: (name != "default", name)):
             rec = [r["mean_return"] for r in recovered if _iq_setting(r) == setting]
             source = [
                 r["mean_return"] for r in runs if r["env"] == env and r["reward"] == "source" and _iq_setting(r) == setting
             ]
-            lines.append(f"| {env} | {setting} | {_mean_std(source)} | {first['algo']}, {first['budget']:,} steps | "
+            lines.append(f"| {env} | {setting} | {_mean_std(source)} | {learner} | "
                          f"{_mean_std(rec)} | {_mean_std(true)} ({len(true)}) | {len(rec)} |")  # fmt: skip
     return lines
 
@@ -185,12 +188,15 @@ def shifted_table(rows: list[dict[str, Any]]) -> list[str]:
 
 
 def setting_name(rows: list[dict[str, Any]]) -> str:
-    """An ablation's label; the defaults' says which gamma and divergence they resolved to (the YAML may set them)."""
+    """An ablation's label; the defaults' says which gamma, temperature and divergence they resolved to (the YAML may
+    set them), the temperature only where it is not the paper's 0.01."""
     variant = rows[0]["variant"]
     if variant != "default":
         return str(variant)
     resolved = rows[0].get("resolved") or {}
-    return f"defaults (gamma {resolved.get('gamma', 0.99):g}, {resolved.get('divergence', 'chi2')})"
+    ent_coef = resolved.get("ent_coef", 0.01)
+    temperature = f", ent_coef {ent_coef:g}" if ent_coef != 0.01 else ""
+    return f"defaults (gamma {resolved.get('gamma', 0.99):g}{temperature}, {resolved.get('divergence', 'chi2')})"
 
 
 def plot_ablation(ablation: list[dict[str, Any]], path: Path) -> bool:
@@ -246,7 +252,9 @@ def grid_tables(grid_rows: list[dict[str, Any]], images: Path | None = None) -> 
     ablation = [
         r
         for r in grid_rows
-        if r["variant"].startswith(("divergence=", "gamma=")) and "holdout" not in r["variant"] and not r.get("quick")
+        if r["variant"].startswith(("divergence=", "gamma=", "ent_coef="))
+        and "holdout" not in r["variant"]
+        and not r.get("quick")
     ]
     # beside each ablated cell, IQ-Learn's own runs there with the defaults
     ablated = {(r["env_id"], r["n_demos"], r["split"], r["online"]) for r in ablation}

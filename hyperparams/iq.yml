@@ -14,7 +14,7 @@
 #
 # Values follow the paper's reported settings (Garg et al. 2021, Appendix D), changed where the benchmarks
 # showed better (Pendulum: actor learning rate 3e-4, 2 gradient steps per env step; offline tasks: jittered
-# subsampling; CartPole: a centred expert and 7 demos). Measured results: docs/benchmarks.md.
+# subsampling; CartPole: a centred expert and 7 demos; Acrobot and LunarLander: gamma 0; Acrobot: temperature 0.1). Measured results: docs/benchmarks.md.
 
 # ---------------------------------------------------------------------------------------------------------
 # Discrete actions, offline: soft-Q learning, the paper's subsampling, value term "expert", and (IQLearn's offline
@@ -59,6 +59,9 @@ Acrobot-v1:
   # soft TD term towards its unanchored value cost about 20 in return on the tuning demos (one demo, seeds 0-4: -96.4
   # with gamma 0, -115.3 with 0.99, behavioural cloning -94.8). The recovered reward is then Q(s, a) itself.
   gamma: 0.0
+  # With gamma 0 the temperature only sets how sharp softmax(Q / ent_coef) is; on the same tuning demos 0.1 gave
+  # -94.5, 1.0 -94.7 and 0.01 -96.4: the best of the three, by a margin within the seeds' spread.
+  ent_coef: 0.1
 
 LunarLander-v3:
   <<: *discrete-offline
@@ -66,6 +69,9 @@ LunarLander-v3:
   expert_data: expert_data/LunarLander-v3.npz
   n_expert_trajectories: 1
   expert_subsample: 5
+  # gamma 0, as for Acrobot and for the same reason: on the tuning demos (one demo, seeds 0-4) 199.0 against 174.6
+  # with gamma 0.99.
+  gamma: 0.0
 
 # ---------------------------------------------------------------------------------------------------------
 # Discrete actions, online: soft-Q learning with the agent's own transitions (value term "mixture", chi^2

@@ -37,6 +37,12 @@ def test_transfer_table_keeps_iq_settings_apart_and_shares_the_true_reward_runs(
     assert "450.0 +- 50.0 (2)" in default and "450.0 +- 50.0 (2)" in learned
 
 
+def test_transfer_table_renders_an_env_whose_learners_have_not_run_yet():
+    # the IQ-Learn policy is scored (and recorded) before the learners on its reward start
+    lines = irl_report.transfer_table([transfer_row("source", 0, -740.0) | {"iq_overrides": None}])
+    assert lines[2] == "| CartPole-v1 | default | -740.0 +- 0.0 | - | - | - (0) | 0 |"
+
+
 def test_correlation_table_keeps_iq_settings_apart(tmp_path):
     sums = dict(recovered=[0.0, 1.0, 2.0], true=[0.0, 1.0, 3.0])
     learned = {"terminal_value": "learned"}
@@ -48,3 +54,13 @@ def test_correlation_table_keeps_iq_settings_apart(tmp_path):
     assert any("| default | 0.50 (0.50)" in line for line in lines)
     assert any("| terminal_value=learned | 0.90 (0.90)" in line for line in lines)
     assert (tmp_path / "irl_correlation.png").exists()
+
+
+def test_ablation_labels_name_what_the_defaults_resolved_to():
+    resolved = dict(gamma=0.0, ent_coef=0.1, divergence="chi2")
+    assert irl_report.setting_name([dict(variant="default", resolved=resolved)]) == "defaults (gamma 0, ent_coef 0.1, chi2)"
+    # the paper's temperature goes unnamed
+    assert irl_report.setting_name([dict(variant="default", resolved=resolved | {"ent_coef": 0.01})]) == (
+        "defaults (gamma 0, chi2)"
+    )
+    assert irl_report.setting_name([dict(variant="gamma=0.99", resolved=resolved)]) == "gamma=0.99"

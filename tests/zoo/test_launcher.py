@@ -93,11 +93,14 @@ def test_iq_yml_has_an_entry_per_env() -> None:
             assert entry["expert_data"] == f"expert_data/{stem}.npz"
             assert MANIFEST.get(stem, {"env": env_id})["env"] == env_id
     # The paper's offline discrete settings: its subsampling, and a demo count of its Fig. 2.
-    for env_id, n_demos, subsample in (("CartPole-v1", 7, 20), ("Acrobot-v1", 1, 5), ("LunarLander-v3", 1, 5)):
+    # gamma and temperature are the paper's, changed where the tuning demos chose otherwise (docs/benchmarks.md)
+    offline = (("CartPole-v1", 7, 20, 0.99, 0.01), ("Acrobot-v1", 1, 5, 0.0, 0.1), ("LunarLander-v3", 1, 5, 0.0, 0.01))
+    for env_id, n_demos, subsample, gamma, ent_coef in offline:
         entry = config[env_id]
         assert (entry["online"], entry["n_expert_trajectories"], entry["expert_subsample"]) == (False, n_demos, subsample)
         assert (REPO_ROOT / entry["expert_data"]).is_file()
-        assert (entry["learning_rate"], entry["batch_size"], entry["ent_coef"]) == (1e-4, 32, 0.01)
+        assert (entry["learning_rate"], entry["batch_size"]) == (1e-4, 32)
+        assert (entry.get("gamma", 0.99), entry["ent_coef"]) == (gamma, ent_coef), env_id
     assert config["Pendulum-v1"]["n_expert_trajectories"] == 3
     values = {env_id: config[env_id]["value_term"] for env_id in ENV_IDS[5:]}
     assert values == {
