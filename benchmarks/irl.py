@@ -247,7 +247,7 @@ def correlation(seeds: list[int]) -> None:
             action_space = gym.make(env_id).action_space
             action_space.seed(seed)
             policies.append(ScriptedPolicy(lambda _, space=action_space: space.sample()))
-            recovered, true = [], []
+            recovered, from_states, true = [], [], []
             for i, policy in enumerate(policies):
                 episodes = ExpertData.collect(
                     policy, gym.make(env_id), n_episodes=5, deterministic=False, seed=seed * 1000 + i
@@ -255,9 +255,16 @@ def correlation(seeds: list[int]) -> None:
                 r, t = episode_sums(model, episodes)
                 recovered += r.tolist()
                 true += t.tolist()
-            pearson = float(np.corrcoef(recovered, true)[0, 1])
-            record(dict(experiment="correlation", env=env_id, seed=seed, pearson=pearson, n_policies=len(policies),
-                        sums=dict(recovered=recovered, true=true), **iq_key("recovered")))  # fmt: skip
+                # r(s, s') = E_{a~pi}[Q(s, a)] - gamma V(s'): the same model's reward without the episodes' actions
+                from_states += episode_sums(model, episodes, use_actions=False)[0].tolist()
+            # the reward of the demos the model learned from, per step, beside the policies' (sums / episode length)
+            demos = ExpertData.load(expert_data_path(TRANSFER[env_id][0]), n_trajectories=TRANSFER[env_id][1], seed=seed)
+            demo_reward = float(model.recover_reward(demos.obs, demos.acts, demos.next_obs, demos.terminated).mean())
+            record(dict(experiment="correlation", env=env_id, seed=seed, n_policies=len(policies),
+                        pearson=float(np.corrcoef(recovered, true)[0, 1]),
+                        pearson_states=float(np.corrcoef(from_states, true)[0, 1]), demo_reward_per_step=demo_reward,
+                        sums=dict(recovered=recovered, true=true, recovered_states=from_states),
+                        **iq_key("recovered")))  # fmt: skip
 
 
 # ------------------------------------------------------------------ state-only rewards in a maze

@@ -115,8 +115,9 @@ def correlation_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
         return []
     paper = {"CartPole-v1": "0.99", "LunarLander-v3": "0.92", "Hopper-v5": "0.99", "HalfCheetah-v5": "0.86"}
     lines = [
-        "| env | IQ-Learn setting | Pearson correlation (per seed) | policies x episodes | paper |",
-        "|---|---|---|---|---|",
+        "| env | IQ-Learn setting | Pearson correlation (per seed) | without the actions, r(s, s') | policies x episodes "
+        "| paper |",
+        "|---|---|---|---|---|---|",
     ]
     by_env: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in runs:
@@ -126,9 +127,11 @@ def correlation_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
             rs = [r for r in env_rows if _iq_setting(r) == setting]
             per_seed = ", ".join(f"{r['pearson']:.2f}" for r in sorted(rs, key=lambda r: r["seed"]))
             mean = np.mean([r["pearson"] for r in rs])
-            lines.append(
-                f"| {env} | {setting} | {mean:.2f} ({per_seed}) | {rs[0]['n_policies']} x 5 | {paper.get(env, '-')} |"
-            )
+            # rows recorded before r(s, s') was measured have no such column
+            states = [r["pearson_states"] for r in rs if "pearson_states" in r]
+            from_states = f"{np.mean(states):.2f} ({len(states)} seeds)" if states else "-"
+            lines.append(f"| {env} | {setting} | {mean:.2f} ({per_seed}) | {from_states} | {rs[0]['n_policies']} x 5 "
+                         f"| {paper.get(env, '-')} |")  # fmt: skip
     import matplotlib
 
     matplotlib.use("Agg")

@@ -50,9 +50,10 @@ def test_correlation_table_keeps_iq_settings_apart(tmp_path):
         dict(experiment="correlation", env="CartPole-v1", seed=0, pearson=0.5, n_policies=3, sums=sums),
         dict(experiment="correlation", env="CartPole-v1", seed=0, pearson=0.9, n_policies=3, sums=sums, iq_overrides=learned),
     ]
+    rows[1]["pearson_states"] = -0.25  # r(s, s'), measured on the later rows only
     lines = irl_report.correlation_table(rows, tmp_path)
-    assert any("| default | 0.50 (0.50)" in line for line in lines)
-    assert any("| terminal_value=learned | 0.90 (0.90)" in line for line in lines)
+    assert any("| default | 0.50 (0.50) | - |" in line for line in lines)
+    assert any("| terminal_value=learned | 0.90 (0.90) | -0.25 (1 seeds) |" in line for line in lines)
     assert (tmp_path / "irl_correlation.png").exists()
 
 
