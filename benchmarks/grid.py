@@ -150,6 +150,11 @@ ONLINE_DISCRETE = [
     # the online soft-Q entry of hyperparams/iq.yml, whose episodes end at the goal (one expert: a tuning cell)
     Cell("MountainCar-v0", "MountainCar-v0", 1, 1, True, 100_000, "tune"),
 ]
+#: The SAC-style variant's library defaults are chosen here: a continuous env whose episodes end when the pole falls, not
+#: an entry of hyperparams/iq.yml, and for that reason not one of the envs the defaults are checked on (UNLISTED).
+ONLINE_CONTINUOUS_TUNE = [
+    Cell("InvertedPendulum-v5", "InvertedPendulum-v5", 1, 1, True, 30_000, "tune", config="defaults"),
+]
 
 #: suite -> (cells, methods, seeds of a cell)
 SUITES: dict[str, tuple[list[Cell], tuple[str, ...]]] = {
@@ -162,6 +167,7 @@ SUITES: dict[str, tuple[list[Cell], tuple[str, ...]]] = {
     "state-only": (STATE_ONLY, ("iq",)),
     "online-discrete-tune": ([c for c in ONLINE_DISCRETE if c.split == "tune"], ("iq", "bc", "sqil")),
     "online-discrete-report": ([c for c in ONLINE_DISCRETE if c.split == "report"], ("iq", "bc", "sqil")),
+    "online-continuous-tune": (ONLINE_CONTINUOUS_TUNE, ("iq", "bc", "sqil")),
 }
 
 #: The paper's figures for a cell (IQ chi^2, BC), by (env, demos, online): Fig. 2 offline (read off the plot),

@@ -94,7 +94,15 @@ def paper_figure(env: str, n_demos: int, online: bool, method: str) -> str:
     return "" if value is None else f"{value:g}"
 
 
+def superseded(methods: dict[tuple[str, str], list[dict[str, Any]]], method: str, variant: str) -> bool:
+    """Runs of a method's defaults of their time, relabelled when a default changed, in a cell not yet re-run."""
+    runs = methods[(method, variant)]
+    return (method, "default") not in methods and all(r.get("superseded_default") for r in runs)
+
+
 def table(groups: dict, keys: list, variants: set[str] | None, with_variant: bool = False) -> list[str]:
+    """One line per (cell, method, variant); with ``variants={"default"}``, a method whose defaults changed after its
+    runs in a cell shows those runs, named for the setting that differs from today's defaults."""
     head = "| env | demos | setting | demo file | method |" + (" variant |" if with_variant else "")
     head += " final return | best-of-training | normalised final | normalised best | final / best | seeds | paper |"
     if with_variant:
@@ -103,10 +111,12 @@ def table(groups: dict, keys: list, variants: set[str] | None, with_variant: boo
     for key in keys:
         methods = groups[key]
         for (method, variant), runs in sorted(methods.items(), key=lambda item: (METHOD_ORDER.index(item[0][0]), item[0][1])):
-            if variants is not None and variant not in variants:
+            name = METHOD_NAMES[method]
+            if variants == {"default"} and variant != "default" and superseded(methods, method, variant):
+                name += f" (earlier defaults: {variant})"
+            elif variants is not None and variant not in variants:
                 continue
             s = stats(runs)
-            name = METHOD_NAMES[method]
             cells = describe(key) + f" | {name} |" + (f" {variant} |" if with_variant else "")
             lines.append(
                 f"| {cells} {s['final']:.1f} +- {s['final_std']:.1f} | {s['best']:.1f} "

@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from sb3_iq.iq import IQLearnSAC
+
 DOC = Path(__file__).resolve().parents[1] / "docs" / "irl.md"
 GRID = Path(__file__).resolve().parent / "results" / "grid.jsonl"
 BEGIN, END = "<!-- irl:begin -->", "<!-- irl:end -->"
@@ -152,9 +154,14 @@ def correlation_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
 
 
 def pointmaze_section(rows: list[dict[str, Any]], images: Path) -> list[str]:
-    runs = [r for r in rows if r["experiment"] == "pointmaze"]
-    if not runs:
+    every = [r for r in rows if r["experiment"] == "pointmaze"]
+    if not every:
         return []
+    # The episode ends at the goal, so the value after a termination matters: the plot and the first line are the
+    # runs of the library's current default, the runs of any other setting follow.
+    current = IQLearnSAC.variant_defaults["online"]["terminal_value"]
+    runs = [r for r in every if r.get("terminal_value", "zero") == current] or every
+    others = [r for r in every if r not in runs]
     import matplotlib
 
     matplotlib.use("Agg")
@@ -172,9 +179,18 @@ def pointmaze_section(rows: list[dict[str, Any]], images: Path) -> list[str]:
     fig.tight_layout()
     fig.savefig(images / "irl_pointmaze.png", dpi=110)
     plt.close(fig)
-    returns = ", ".join(f"{r['mean_return']:.1f}" for r in runs)
-    return [f"Final returns of the state-only policy (per seed): {returns}; the scripted expert: {run['expert_return']:.1f}.",
-            "", "![PointMaze state reward](images/irl_pointmaze.png)"]  # fmt: skip
+
+    def returns(rs: list[dict[str, Any]]) -> str:
+        return ", ".join(f"{r['mean_return']:.1f} (seed {r['seed']})" for r in sorted(rs, key=lambda r: r["seed"]))
+
+    setting = runs[0].get("terminal_value", "zero")
+    lines = [f"Final returns of the state-only policy, `terminal_value={setting}`: {returns(runs)}; "
+             f"the scripted expert: {run['expert_return']:.1f}."]  # fmt: skip
+    for value in sorted({r.get("terminal_value", "zero") for r in others}):
+        lines.append(
+            f"With `terminal_value={value}`: {returns([r for r in others if r.get('terminal_value', 'zero') == value])}."
+        )
+    return [*lines, "", f"![PointMaze state reward, terminal_value={setting}](images/irl_pointmaze.png)"]
 
 
 def shifted_table(rows: list[dict[str, Any]]) -> list[str]:

@@ -93,7 +93,8 @@ MountainCar-v0:
   policy_kwargs: "dict(net_arch=[64, 64])"
 
 # ---------------------------------------------------------------------------------------------------------
-# Continuous actions, online: SAC-style actor-critic, one critic with a soft-updated target.
+# Continuous actions, online: SAC-style actor-critic, one critic with a soft-updated target and a learned value of the
+# absorbing state after a termination (IQLearn's online defaults; Pendulum never terminates, so it is unaffected).
 # ---------------------------------------------------------------------------------------------------------
 Pendulum-v1:
   n_timesteps: !!float 2e4

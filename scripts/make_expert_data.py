@@ -104,6 +104,9 @@ EXPERTS: dict[str, ExpertSpec] = {
     "InvertedDoublePendulum-v5": ExpertSpec(**{**MUJOCO, "save_freq": 25_000}),  # type: ignore[arg-type]
     "LunarLanderContinuous-v3": ExpertSpec(algo="sac", n_episodes=50, save_freq=50_000),
     "MountainCarContinuous-v0": ExpertSpec(algo="sac", n_episodes=50),
+    # A continuous env with terminations (the pole falls) for choosing the SAC-style variant's defaults: the library
+    # defaults are tuned on it, so it is not one of the envs they are checked on.
+    "InvertedPendulum-v5": ExpertSpec(algo="sac", n_episodes=25, conf_file="hyperparams/experts/sac.yml"),
 }
 
 
@@ -281,6 +284,9 @@ Notes:
   but they were not trained: the CPU went to the benchmarks.
 - `InvertedDoublePendulum-v5` and `MountainCarContinuous-v0` are envs that `hyperparams/iq.yml` does not list, for
   checking the library's defaults where no setting was chosen.
+- `InvertedPendulum-v5` (SAC, 20k steps, 1000 on every recorded episode) is where the continuous variant's library
+  defaults are chosen: an env whose episodes end when the pole falls. Being tuned on, it is not one of the envs the
+  defaults are checked on.
 """
 
 

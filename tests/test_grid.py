@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import yaml
+
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -80,6 +82,19 @@ def test_every_suite_names_shipped_demos_and_settings_that_resolve():
                 assert grid_module.yaml_settings(cell.env_id), (name, cell)
             else:
                 assert cell.config == "defaults" and grid_module.settings_of(cell, {}) == {}, (name, cell)
+
+
+def test_the_envs_the_library_defaults_are_checked_on_were_not_tuned_on():
+    # A carry-over claim ("the defaults hold where nothing was tuned") is void if a default was chosen on that env.
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import grid as grid_module
+
+    tuned = {cell.env_id for cells, _ in grid_module.SUITES.values() for cell in cells if cell.split == "tune"}
+    checked = {cell.env_id for cell in grid_module.UNLISTED}
+    assert "InvertedPendulum-v5" in tuned
+    assert not tuned & checked, tuned & checked
+    listed = set(yaml.safe_load((REPO / "hyperparams" / "iq.yml").read_text()))
+    assert not checked & listed, checked & listed
 
 
 def test_the_bc_baseline_takes_its_own_weight_decay_and_iq_learn_ignores_it():

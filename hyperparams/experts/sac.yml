@@ -24,3 +24,9 @@ InvertedDoublePendulum-v5:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
   learning_starts: 10000
+
+# Not in RL Zoo's sac.yml either: SAC's defaults with a short budget; SAC balances this pole within it.
+InvertedPendulum-v5:
+  n_timesteps: !!float 2e4
+  policy: 'MlpPolicy'
+  learning_starts: 1000

@@ -105,7 +105,7 @@ class IQLearn(OffPolicyAlgorithm):
     authors use no target network, a soft one (tau 0.005 every update) and weight decay 1e-4, which keep the final
     policy from collapsing on tiny demo sets;
     SAC-style: critic and actor lr 3e-4 (the authors use 3e-5 for the actor on harder tasks), batch 256 per
-    source, soft targets with tau 0.005.
+    source, soft targets with tau 0.005; online, the learned value of absorbing states too.
     Both: fixed temperature 0.01, chi^2 divergence with alpha_chi 0.5, value term "mixture" and chi^2
     on expert and agent samples online, "expert" and chi^2 on expert samples offline.
 
@@ -165,9 +165,8 @@ class IQLearn(OffPolicyAlgorithm):
         state's own transitions in the objective (LS-IQ, Al-Hafez et al. 2023; see
         :func:`sb3_iq.iq.losses.with_absorbing_rows`). It is learned from the difference between expert and agent
         terminations, so it matters online; offline with a target network only the chi^2 term of the absorbing state's
-        own rows reaches it and it stays at 0, as ``"zero"``. None: ``"learned"`` for soft-Q online, where with
-        ``"zero"`` an agent on an env that ends episodes on failure can learn to end them at once, ``"zero"``
-        otherwise
+        own rows reaches it and it stays at 0, as ``"zero"``. None: ``"learned"`` online, where with ``"zero"`` an
+        agent on an env that ends episodes on failure can learn to end them at once, ``"zero"`` offline
     :param target_clip: clip the bootstrapped V(s') to ``[-target_clip, target_clip]`` (LS-IQ), or ``"auto"``:
         ``(r_max + alpha H_max) / (1 - gamma)`` with r_max the bound on the implicit reward that the divergence and
         its regulariser imply (chi^2 and TV only, :func:`sb3_iq.iq.losses.reward_bound`); None: no clip

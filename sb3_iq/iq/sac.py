@@ -41,6 +41,12 @@ class IQLearnSAC(IQLearn):
         tau=0.005,
         target_update_interval=1,
         use_target_network=True,
+        # Online, the learned absorbing value (LS-IQ), as for soft-Q: with V = 0 after a termination and the chi^2
+        # reward negative away from the expert's states, falling ends the negative rewards early. On
+        # InvertedPendulum-v5 from one demo (30k steps, seeds 0-2) V = 0 gave 960.3, 1000.0, 923.2 and evaluations
+        # that fell back from 1000 to as low as 29; the learned value 1000.0 on each seed and held it once reached
+        # (docs/benchmarks.md). Without terminations (Pendulum) the two are the same run.
+        online=dict(terminal_value="learned"),
     )
 
     def _variant_policy_kwargs(self) -> dict[str, Any]:

@@ -257,7 +257,7 @@ def test_the_learned_terminal_value_is_the_absorbing_reward_over_one_minus_gamma
         IQLearn("MlpPolicy", env, expert_data=random_demos(env, n_episodes=2), gamma=1.0, terminal_value="learned")
 
 
-def test_the_terminal_value_defaults_to_learned_for_soft_q_online_only(cartpole_demos, pendulum_demos):
+def test_the_terminal_value_defaults_to_learned_online_only(cartpole_demos, pendulum_demos):
     from sb3_iq import SQIL
 
     cartpole, pendulum = gym.make("CartPole-v1"), gym.make("Pendulum-v1")
@@ -265,8 +265,29 @@ def test_the_terminal_value_defaults_to_learned_for_soft_q_online_only(cartpole_
     assert IQLearn("MlpPolicy", cartpole, expert_data=cartpole_demos, online=True, **kwargs).terminal_value == "learned"
     offline = IQLearn("MlpPolicy", cartpole, expert_data=cartpole_demos, online=False, policy_kwargs=TINY)
     assert offline.terminal_value == "zero"
-    assert IQLearn("MlpPolicy", pendulum, expert_data=pendulum_demos, online=True, **kwargs).terminal_value == "zero"
+    assert IQLearn("MlpPolicy", pendulum, expert_data=pendulum_demos, online=True, **kwargs).terminal_value == "learned"
+    offline = IQLearn("MlpPolicy", pendulum, expert_data=pendulum_demos, online=False, policy_kwargs=TINY)
+    assert offline.terminal_value == "zero"
     # SQIL's own targets stop at a termination
     assert SQIL("MlpPolicy", cartpole, expert_data=cartpole_demos, **kwargs).terminal_value == "zero"
+    assert SQIL("MlpPolicy", pendulum, expert_data=pendulum_demos, **kwargs).terminal_value == "zero"
     chosen = IQLearn("MlpPolicy", cartpole, expert_data=cartpole_demos, online=True, terminal_value="zero", **kwargs)
     assert chosen.terminal_value == "zero"
+
+
+def test_without_terminations_the_learned_terminal_value_changes_nothing(pendulum_demos):
+    # Pendulum's episodes only time out: the absorbing state is never entered, so its parameter gets no gradient and the
+    # run is the one V = 0 gives, update for update (the Pendulum benchmarks hold under either default).
+    def trained(terminal_value: str) -> IQLearn:
+        model = IQLearn("MlpPolicy", "Pendulum-v1", expert_data=pendulum_demos, online=True, terminal_value=terminal_value,
+                        policy_kwargs=TINY, learning_starts=50, batch_size=16, seed=3)  # fmt: skip
+        return model.learn(150)
+
+    learned, zero = trained("learned"), trained("zero")
+    learned_state, zero_state = learned.policy.state_dict(), zero.policy.state_dict()
+    absorbing = {key for key in learned_state if key.endswith("absorbing_reward")}
+    assert absorbing and not any(key.endswith("absorbing_reward") for key in zero_state)
+    assert all(float(learned_state[key].abs().max()) == 0.0 for key in absorbing)
+    assert set(learned_state) - absorbing == set(zero_state)
+    for key, value in zero_state.items():
+        assert th.equal(learned_state[key], value), key
