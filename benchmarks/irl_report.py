@@ -157,10 +157,14 @@ def pointmaze_section(rows: list[dict[str, Any]], images: Path) -> list[str]:
     every = [r for r in rows if r["experiment"] == "pointmaze"]
     if not every:
         return []
+
     # The episode ends at the goal, so the value after a termination matters: the plot and the first line are the
     # runs of the library's current default, the runs of any other setting follow.
+    def setting_of(r: dict[str, Any]) -> str:
+        return r.get("terminal_value", "zero")  # rows written before the setting was recorded ran with V = 0
+
     current = IQLearnSAC.variant_defaults["online"]["terminal_value"]
-    runs = [r for r in every if r.get("terminal_value", "zero") == current] or every
+    runs = [r for r in every if setting_of(r) == current] or every
     others = [r for r in every if r not in runs]
     import matplotlib
 
@@ -183,13 +187,11 @@ def pointmaze_section(rows: list[dict[str, Any]], images: Path) -> list[str]:
     def returns(rs: list[dict[str, Any]]) -> str:
         return ", ".join(f"{r['mean_return']:.1f} (seed {r['seed']})" for r in sorted(rs, key=lambda r: r["seed"]))
 
-    setting = runs[0].get("terminal_value", "zero")
+    setting = setting_of(runs[0])
     lines = [f"Final returns of the state-only policy, `terminal_value={setting}`: {returns(runs)}; "
              f"the scripted expert: {run['expert_return']:.1f}."]  # fmt: skip
-    for value in sorted({r.get("terminal_value", "zero") for r in others}):
-        lines.append(
-            f"With `terminal_value={value}`: {returns([r for r in others if r.get('terminal_value', 'zero') == value])}."
-        )
+    for value in sorted({setting_of(r) for r in others}):
+        lines.append(f"With `terminal_value={value}`: {returns([r for r in others if setting_of(r) == value])}.")
     return [*lines, "", f"![PointMaze state reward, terminal_value={setting}](images/irl_pointmaze.png)"]
 
 
