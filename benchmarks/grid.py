@@ -30,6 +30,7 @@ import contextlib
 import dataclasses
 import fcntl
 import json
+import os
 import time
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -136,7 +137,7 @@ STATE_ONLY = [
 ]
 UNLISTED = [
     Cell(env, env, n, 1, True, 50_000, "report", config="defaults")
-    for env in ("InvertedDoublePendulum-v5", "MountainCarContinuous-v0")
+    for env in ("InvertedDoublePendulum-v5", "MountainCarContinuous-v0", "Reacher-v5")
     for n in (1, 3)
 ]
 #: Online soft-Q with the library defaults on an env whose episodes end on failure: CartPole-v1 online is not an entry of
@@ -236,7 +237,9 @@ def random_returns(env_id: str) -> float:
         known = json.loads(RANDOM_RETURNS.read_text()) if RANDOM_RETURNS.exists() else {}
         if env_id not in known:
             known[env_id] = random_return(env_id, 50, seed=20_000)
-            RANDOM_RETURNS.write_text(json.dumps(dict(sorted(known.items())), indent=2) + "\n")
+            tmp = RANDOM_RETURNS.with_suffix(".tmp")
+            tmp.write_text(json.dumps(dict(sorted(known.items())), indent=2) + "\n")
+            os.replace(tmp, RANDOM_RETURNS)
         return float(known[env_id])
 
 

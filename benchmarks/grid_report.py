@@ -31,6 +31,7 @@ ENV_ORDER = (
     "Walker2d-v5",
     "InvertedDoublePendulum-v5",
     "MountainCarContinuous-v0",
+    "Reacher-v5",
 )
 BEGIN, END = "<!-- grid:begin -->", "<!-- grid:end -->"
 

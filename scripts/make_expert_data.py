@@ -104,6 +104,7 @@ EXPERTS: dict[str, ExpertSpec] = {
     "InvertedDoublePendulum-v5": ExpertSpec(**{**MUJOCO, "save_freq": 25_000}),  # type: ignore[arg-type]
     "LunarLanderContinuous-v3": ExpertSpec(algo="sac", n_episodes=50, save_freq=50_000),
     "MountainCarContinuous-v0": ExpertSpec(algo="sac", n_episodes=50),
+    "Reacher-v5": ExpertSpec(algo="sac", n_episodes=50, conf_file="hyperparams/experts/sac.yml"),
     # A continuous env with terminations (the pole falls) for choosing the SAC-style variant's defaults: the library
     # defaults are tuned on it, so it is not one of the envs they are checked on.
     "InvertedPendulum-v5": ExpertSpec(algo="sac", n_episodes=25, conf_file="hyperparams/experts/sac.yml"),
@@ -282,8 +283,9 @@ Notes:
   checkpoint (3361 over 10 deterministic evaluation episodes there; its run was stopped then to free the CPU), kept in
   `training/Hopper-v5_sac-s1_200000_steps.zip`. The specs of second HalfCheetah and Walker2d experts are in the script,
   but they were not trained: the CPU went to the benchmarks.
-- `InvertedDoublePendulum-v5` and `MountainCarContinuous-v0` are envs that `hyperparams/iq.yml` does not list, for
-  checking the library's defaults where no setting was chosen.
+- `InvertedDoublePendulum-v5`, `MountainCarContinuous-v0` and `Reacher-v5` are envs that `hyperparams/iq.yml` does
+  not list, for checking the library's defaults where no setting was chosen. Reacher's episodes are 50 steps long,
+  so one demo is 50 transitions.
 - `InvertedPendulum-v5` (SAC, 20k steps, 1000 on every recorded episode) is where the continuous variant's library
   defaults are chosen: an env whose episodes end when the pole falls. Being tuned on, it is not one of the envs the
   defaults are checked on.

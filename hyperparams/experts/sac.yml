@@ -25,6 +25,12 @@ InvertedDoublePendulum-v5:
   policy: 'MlpPolicy'
   learning_starts: 10000
 
+# Not in RL Zoo's sac.yml: SAC's defaults with a short budget (episodes are 50 steps long).
+Reacher-v5:
+  n_timesteps: !!float 5e4
+  policy: 'MlpPolicy'
+  learning_starts: 1000
+
 # Not in RL Zoo's sac.yml either: SAC's defaults with a short budget; SAC balances this pole within it.
 InvertedPendulum-v5:
   n_timesteps: !!float 2e4
