@@ -173,6 +173,16 @@ def train_gail(
 
 def random_return(env_id: str, n_episodes: int, seed: int) -> float:
     """Mean return of the uniform random policy (score 0 of the normalised score)."""
+    return _mean_return(env_id, n_episodes, seed, lambda space: space.sample())
+
+
+def zero_action_return(env_id: str, n_episodes: int, seed: int) -> float:
+    """Mean return of always taking the zero action of a Box action space, from the same reset seeds as
+    :func:`random_return`: a reference where the random policy's return is mostly the cost of its actions."""
+    return _mean_return(env_id, n_episodes, seed, lambda space: np.zeros(space.shape, dtype=space.dtype))
+
+
+def _mean_return(env_id: str, n_episodes: int, seed: int, act: Callable[[Any], Any]) -> float:
     env = gym.make(env_id)
     env.action_space.seed(seed)
     returns = []
@@ -180,12 +190,26 @@ def random_return(env_id: str, n_episodes: int, seed: int) -> float:
         env.reset(seed=seed + episode)
         total, done = 0.0, False
         while not done:
-            _, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+            _, reward, terminated, truncated, _ = env.step(act(env.action_space))
             total += float(reward)
             done = terminated or truncated
         returns.append(total)
     env.close()
     return float(np.mean(returns))
+
+
+if __name__ == "__main__":
+    import argparse
+
+    parser = argparse.ArgumentParser(description="Reference returns of an env: the uniform random and zero-action policies.")
+    parser.add_argument("env_id")
+    parser.add_argument("--episodes", type=int, default=50)
+    parser.add_argument("--seed", type=int, default=20_000, help="reset seeds seed, seed + 1, ... (the grid's)")
+    args = parser.parse_args()
+    print(f"{args.env_id}: random {random_return(args.env_id, args.episodes, args.seed):.1f}", end="")
+    if isinstance(gym.make(args.env_id).action_space, spaces.Box):
+        print(f", zero actions {zero_action_return(args.env_id, args.episodes, args.seed):.1f}", end="")
+    print(f" ({args.episodes} episodes)")
 
 
 __all__ = ["BC", "imitation_available", "random_return", "to_imitation_transitions", "train_gail"]

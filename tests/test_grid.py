@@ -124,3 +124,13 @@ def test_state_only_cells_train_on_demos_without_actions():
         assert not grid_module.load_demos(cell, 0).has_actions, cell
     with_actions = next(cell for cell in grid_module.SUITES["online-discrete-report"][0] if cell.env_id == "CartPole-v1")
     assert grid_module.load_demos(with_actions, 0).has_actions
+
+
+def test_zero_action_return_is_the_return_of_never_acting():
+    # MountainCarContinuous pays -0.1 * action^2 per step and 100 at the goal, which the car never reaches without
+    # pushing: zero actions score exactly 0 over the 999-step time limit.
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    from baselines import zero_action_return
+
+    assert zero_action_return("MountainCarContinuous-v0", 2, seed=0) == 0.0
+    assert zero_action_return("Pendulum-v1", 2, seed=0) < 0.0
