@@ -212,4 +212,4 @@ if __name__ == "__main__":
     print(f" ({args.episodes} episodes)")
 
 
-__all__ = ["BC", "imitation_available", "random_return", "to_imitation_transitions", "train_gail"]
+__all__ = ["BC", "imitation_available", "random_return", "to_imitation_transitions", "train_gail", "zero_action_return"]
