@@ -202,8 +202,11 @@ def trained_iq(env_id: str, seed: int) -> IQLearn:
 
 
 def iq_key(reward: str) -> dict[str, Any]:
-    """A row's IQ-Learn overrides (None: the settings of ``TRANSFER``); rows on the true reward involve no IQ-Learn."""
-    return dict(iq_overrides=dict(IQ_OVERRIDES) or None) if reward == "recovered" else {}
+    """A row's IQ-Learn overrides (None: the settings of ``TRANSFER``) and whether its rewards are relative to the
+    absorbing state's (rows recorded before that existed have no such field, and their models were trained by older
+    code: a source row carries it too, to go with the learners on that model's reward); rows on the true reward involve
+    no IQ-Learn."""
+    return dict(iq_overrides=dict(IQ_OVERRIDES) or None, relative_to_absorbing=True) if reward == "recovered" else {}
 
 
 def transfer(seeds: list[int]) -> None:
@@ -259,7 +262,10 @@ def correlation(seeds: list[int]) -> None:
                 from_states += episode_sums(model, episodes, use_actions=False)[0].tolist()
             # the reward of the demos the model learned from, per step, beside the policies' (sums / episode length)
             demos = ExpertData.load(expert_data_path(TRANSFER[env_id][0]), n_trajectories=TRANSFER[env_id][1], seed=seed)
-            demo_reward = float(model.recover_reward(demos.obs, demos.acts, demos.next_obs, demos.terminated).mean())
+            demo_rewards = model.recover_reward(
+                demos.obs, demos.acts, demos.next_obs, demos.terminated, relative_to_absorbing=True
+            )
+            demo_reward = float(demo_rewards.mean())
             record(dict(experiment="correlation", env=env_id, seed=seed, n_policies=len(policies),
                         pearson=float(np.corrcoef(recovered, true)[0, 1]),
                         pearson_states=float(np.corrcoef(from_states, true)[0, 1]), demo_reward_per_step=demo_reward,

@@ -88,6 +88,13 @@ def _iq_setting(row: dict[str, Any]) -> str:
     return ", ".join(f"{key}={value}" for key, value in sorted(overrides.items())) or "default"
 
 
+def _reward_setting(row: dict[str, Any]) -> str:
+    """The IQ-Learn setting of a row that used recovered rewards (or of the model they came from), and their form:
+    relative to the absorbing state's reward (the wrapper's default), or Eq. 11 as it is (rows recorded before the
+    wrapper offered the first)."""
+    return _iq_setting(row) + ("" if row.get("relative_to_absorbing") else " (Eq. 11 as is)")
+
+
 def transfer_table(rows: list[dict[str, Any]]) -> list[str]:
     runs = [r for r in rows if r["experiment"] == "transfer"]
     if not runs:
@@ -100,11 +107,11 @@ def transfer_table(rows: list[dict[str, Any]]) -> list[str]:
         learners = [r for r in runs if r["env"] == env and r["reward"] in ("recovered", "true")]
         learner = f"{learners[0]['algo']}, {learners[0]['budget']:,} steps" if learners else "-"
         recovered = [r for r in runs if r["env"] == env and r["reward"] == "recovered"]
-        settings = {_iq_setting(r) for r in runs if r["env"] == env and r["reward"] in ("recovered", "source")}
-        for setting in sorted(settings, key=lambda name: (name != "default", name)):
-            rec = [r["mean_return"] for r in recovered if _iq_setting(r) == setting]
+        settings = {_reward_setting(r) for r in runs if r["env"] == env and r["reward"] in ("recovered", "source")}
+        for setting in sorted(settings, key=lambda name: (not name.startswith("default"), name)):
+            rec = [r["mean_return"] for r in recovered if _reward_setting(r) == setting]
             source = [
-                r["mean_return"] for r in runs if r["env"] == env and r["reward"] == "source" and _iq_setting(r) == setting
+                r["mean_return"] for r in runs if r["env"] == env and r["reward"] == "source" and _reward_setting(r) == setting
             ]
             lines.append(f"| {env} | {setting} | {_mean_std(source)} | {learner} | "
                          f"{_mean_std(rec)} | {_mean_std(true)} ({len(true)}) | {len(rec)} |")  # fmt: skip
@@ -125,8 +132,8 @@ def correlation_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
     for r in runs:
         by_env[r["env"]].append(r)
     for env, env_rows in sorted(by_env.items()):
-        for setting in sorted({_iq_setting(r) for r in env_rows}, key=lambda name: (name != "default", name)):
-            rs = [r for r in env_rows if _iq_setting(r) == setting]
+        for setting in sorted({_reward_setting(r) for r in env_rows}, key=lambda name: (not name.startswith("default"), name)):
+            rs = [r for r in env_rows if _reward_setting(r) == setting]
             per_seed = ", ".join(f"{r['pearson']:.2f}" for r in sorted(rs, key=lambda r: r["seed"]))
             mean = np.mean([r["pearson"] for r in rs])
             # rows recorded before r(s, s') was measured have no such column
@@ -141,10 +148,10 @@ def correlation_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
 
     fig, axes = plt.subplots(1, len(by_env), figsize=(4 * len(by_env), 3.4), squeeze=False)
     for ax, (env, rs) in zip(axes[0], sorted(by_env.items()), strict=True):
-        rs = sorted(rs, key=lambda r: (_iq_setting(r) != "default", r["seed"]))  # the first default seed
+        rs = sorted(rs, key=lambda r: (_reward_setting(r) != "default", r["seed"]))  # the first default seed
         sums = rs[0]["sums"]
         ax.scatter(sums["true"], sums["recovered"], s=10)
-        ax.set_title(f"{env} ({_iq_setting(rs[0])}), seed {rs[0]['seed']}: r = {rs[0]['pearson']:.2f}", fontsize=9)
+        ax.set_title(f"{env} ({_reward_setting(rs[0])}), seed {rs[0]['seed']}: r = {rs[0]['pearson']:.2f}", fontsize=9)
         ax.set_xlabel("true return")
         ax.set_ylabel("recovered return")
     fig.tight_layout()

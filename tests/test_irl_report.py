@@ -11,11 +11,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 irl_report = pytest.importorskip("irl_report")
 
 
-def transfer_row(reward: str, seed: int, mean_return: float, overrides: dict | None = None) -> dict:
+def transfer_row(reward: str, seed: int, mean_return: float, overrides: dict | None = None, relative: bool = True) -> dict:
     row = dict(experiment="transfer", env="CartPole-v1", reward=reward, seed=seed, algo="PPO", budget=1000,
                mean_return=mean_return)  # fmt: skip
-    if reward == "recovered":
+    if reward in ("recovered", "source"):
         row["iq_overrides"] = overrides
+        if relative:
+            row["relative_to_absorbing"] = True
     return row
 
 
@@ -26,7 +28,7 @@ def test_transfer_table_keeps_iq_settings_apart_and_shares_the_true_reward_runs(
         transfer_row("recovered", 0, 10.0),
         transfer_row("recovered", 1, 20.0),
         transfer_row("recovered", 0, 300.0, {"terminal_value": "learned"}),
-        transfer_row("source", 0, 120.0) | {"iq_overrides": None},
+        transfer_row("source", 0, 120.0),
     ]
     lines = irl_report.transfer_table(rows)
     default = next(line for line in lines if "| default |" in line)
@@ -37,9 +39,22 @@ def test_transfer_table_keeps_iq_settings_apart_and_shares_the_true_reward_runs(
     assert "450.0 +- 50.0 (2)" in default and "450.0 +- 50.0 (2)" in learned
 
 
+def test_transfer_rows_of_eq_11_as_is_stay_apart_with_their_own_source_model():
+    rows = [
+        transfer_row("recovered", 0, 10.0, relative=False),
+        transfer_row("recovered", 0, 400.0),
+        transfer_row("source", 0, 120.0),
+        transfer_row("source", 0, 30.0, relative=False),
+    ]
+    lines = irl_report.transfer_table(rows)
+    assert lines[2].startswith("| CartPole-v1 | default | 120.0 +- 0.0 |") and "| 400.0 +- 0.0 |" in lines[2]
+    assert lines[3].startswith("| CartPole-v1 | default (Eq. 11 as is) | 30.0 +- 0.0 |") and "| 10.0 +- 0.0 |" in lines[3]
+    assert len(lines) == 4
+
+
 def test_transfer_table_renders_an_env_whose_learners_have_not_run_yet():
     # the IQ-Learn policy is scored (and recorded) before the learners on its reward start
-    lines = irl_report.transfer_table([transfer_row("source", 0, -740.0) | {"iq_overrides": None}])
+    lines = irl_report.transfer_table([transfer_row("source", 0, -740.0)])
     assert lines[2] == "| CartPole-v1 | default | -740.0 +- 0.0 | - | - | - (0) | 0 |"
 
 
@@ -49,11 +64,15 @@ def test_correlation_table_keeps_iq_settings_apart(tmp_path):
     rows = [
         dict(experiment="correlation", env="CartPole-v1", seed=0, pearson=0.5, n_policies=3, sums=sums),
         dict(experiment="correlation", env="CartPole-v1", seed=0, pearson=0.9, n_policies=3, sums=sums, iq_overrides=learned),
+        dict(experiment="correlation", env="CartPole-v1", seed=0, pearson=-0.6, n_policies=3, sums=sums),
     ]
+    for row in rows[:2]:
+        row["relative_to_absorbing"] = True
     rows[1]["pearson_states"] = -0.25  # r(s, s'), measured on the later rows only
     lines = irl_report.correlation_table(rows, tmp_path)
     assert any("| default | 0.50 (0.50) | - |" in line for line in lines)
     assert any("| terminal_value=learned | 0.90 (0.90) | -0.25 (1 seeds) |" in line for line in lines)
+    assert any("| default (Eq. 11 as is) | -0.60 (-0.60) | - |" in line for line in lines)  # an older row, kept apart
     assert (tmp_path / "irl_correlation.png").exists()
 
 

@@ -755,6 +755,7 @@ class IQLearn(OffPolicyAlgorithm):
         acts: np.ndarray | None,
         next_obs: np.ndarray | dict[str, np.ndarray],
         terminated: np.ndarray | None = None,
+        relative_to_absorbing: bool = False,
     ) -> np.ndarray:
         """The learned reward of transitions, Eq. 11: ``r(s, a, s') = Q(s, a) - gamma V(s')``.
 
@@ -767,6 +768,12 @@ class IQLearn(OffPolicyAlgorithm):
         :param next_obs: (N, *obs_shape) next observations s'
         :param terminated: (N,) true where s' is terminal (V(s') = 0 there, or the learned absorbing value with
             ``terminal_value="learned"``); default: none terminal
+        :param relative_to_absorbing: subtract the absorbing state's own reward (:meth:`absorbing_reward`) from every
+            transition's. The model's MDP goes on after a termination, in an absorbing state that earns that reward at
+            every step; an env that ends the episode there drops that stream, which favours or penalises ending early
+            by an amount the model did not learn. Shifted so that the absorbing reward is 0, every return changes by
+            the same constant and nothing is dropped at a termination: the reward to train an agent on with episodes
+            that end (what :class:`~sb3_iq.RecoveredRewardWrapper` gives by default).
         :return: (N,) implicit rewards
         """
         self.policy.set_training_mode(False)
@@ -789,7 +796,19 @@ class IQLearn(OffPolicyAlgorithm):
                 next_values = th.where(done_t.bool(), terminal_value.reshape(()).expand_as(next_values), next_values)
                 done_t = th.zeros_like(done_t)
             rewards = losses.implicit_reward(q_sa, next_values, done_t, self.gamma)
+        if relative_to_absorbing:
+            rewards = rewards - self.absorbing_reward()
         return rewards.cpu().numpy()
+
+    def absorbing_reward(self) -> float:
+        """The implicit reward ``(1 - gamma) V_a`` of the absorbing state after a termination, earned at every step
+        there: with ``terminal_value="learned"`` the learned one; 0 otherwise (``"zero"``: V = 0 there; ``"soft"``: the
+        absorbing state's reward is 0, its value is the entropy's)."""
+        if self.terminal_value != "learned":
+            return 0.0
+        value = self._terminal_value_for_rewards()
+        assert value is not None
+        return float((1.0 - self.gamma) * value.detach().reshape(()).item())
 
     def _terminal_value_for_rewards(self) -> th.Tensor | None:
         """V(s') after a termination for :meth:`recover_reward` (None: V = 0 there)."""

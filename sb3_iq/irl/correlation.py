@@ -9,12 +9,16 @@ import numpy as np
 from sb3_iq.data import ExpertData
 
 
-def episode_sums(model: Any, episodes: ExpertData, use_actions: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def episode_sums(
+    model: Any, episodes: ExpertData, use_actions: bool = True, relative_to_absorbing: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
     """Per-episode sums of the recovered and of the true reward over recorded episodes.
 
     :param model: a trained :class:`~sb3_iq.IQLearn`
     :param episodes: whole episodes with their rewards (``ExpertData.collect`` of any policies)
     :param use_actions: recover ``r(s, a, s')`` (True) or ``r(s, s')`` (False)
+    :param relative_to_absorbing: rewards relative to the absorbing state's (see ``IQLearn.recover_reward``), so that
+        episodes which end at a termination and episodes cut by a time limit are summed alike
     :return: ``(recovered, true)``, each ``(n_episodes,)``
     """
     if episodes.rews is None:
@@ -22,7 +26,11 @@ def episode_sums(model: Any, episodes: ExpertData, use_actions: bool = True) -> 
     if not np.array_equal(episodes.rows_per_trajectory, episodes.episode_lengths):
         raise ValueError("the episodes must be whole (not subsampled): the sums are per episode")
     recovered = model.recover_reward(
-        episodes.obs, episodes.acts if use_actions else None, episodes.next_obs, episodes.terminated
+        episodes.obs,
+        episodes.acts if use_actions else None,
+        episodes.next_obs,
+        episodes.terminated,
+        relative_to_absorbing=relative_to_absorbing,
     )
     n = episodes.n_trajectories
     return (
@@ -31,9 +39,11 @@ def episode_sums(model: Any, episodes: ExpertData, use_actions: bool = True) -> 
     )
 
 
-def reward_correlation(model: Any, episodes: ExpertData, use_actions: bool = True) -> float:
+def reward_correlation(
+    model: Any, episodes: ExpertData, use_actions: bool = True, relative_to_absorbing: bool = True
+) -> float:
     """The Pearson correlation between per-episode sums of recovered and true reward (see :func:`episode_sums`)."""
-    recovered, true = episode_sums(model, episodes, use_actions)
+    recovered, true = episode_sums(model, episodes, use_actions, relative_to_absorbing)
     if np.std(recovered) == 0 or np.std(true) == 0:
         raise ValueError("the correlation needs episodes whose returns differ: record a spread of policies")
     return float(np.corrcoef(recovered, true)[0, 1])

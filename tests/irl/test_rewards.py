@@ -5,6 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch as th
 from gymnasium.utils.env_checker import check_env
 from stable_baselines3 import PPO
 
@@ -30,7 +31,9 @@ def test_the_wrapper_returns_the_recovered_reward_and_keeps_the_true_one(model):
     for _ in range(5):
         action = env.action_space.sample()
         next_obs, reward, terminated, _truncated, info = env.step(action)
-        expected = model.recover_reward(obs[None], np.array([action]), next_obs[None], np.array([terminated]))[0]
+        expected = model.recover_reward(
+            obs[None], np.array([action]), next_obs[None], np.array([terminated]), relative_to_absorbing=True
+        )[0]
         assert reward == pytest.approx(float(expected)) and info["true_reward"] == 1.0
         obs = next_obs
     check_env(RecoveredRewardWrapper(gym.make("CartPole-v1").unwrapped, model), skip_render_check=True)
@@ -54,3 +57,38 @@ def test_episode_sums_and_their_correlation(model):
     assert -1.0 <= reward_correlation(model, episodes) <= 1.0
     with pytest.raises(ValueError, match="must be whole"):
         episode_sums(model, episodes.subsample(2))
+
+
+@pytest.mark.parametrize("env_id", ["CartPole-v1", "Pendulum-v1"])
+def test_rewards_relative_to_the_absorbing_state_keep_every_return_but_a_constant(cartpole_demos, env_id):
+    """An episode that terminates at step T, summed with discount, is worth the model's MDP return (which goes on in
+    the absorbing state, earning (1 - gamma) V_a per step) less V_a, whatever T: ending early gains or loses nothing."""
+    env = gym.make(env_id, max_episode_steps=30)
+    demos = cartpole_demos if env_id == "CartPole-v1" else ExpertData.collect(RandomPolicy(env.action_space, 0), env, 2)
+    model = IQLearn("MlpPolicy", env_id, expert_data=demos, terminal_value="learned", policy_kwargs=TINY, seed=0)
+    network = model.q_net if env_id == "CartPole-v1" else model.critic
+    with th.no_grad():
+        network.absorbing_reward.fill_(-0.5)
+    assert model.absorbing_reward() == pytest.approx(-0.5)
+    gamma, value = model.gamma, -0.5 / (1 - model.gamma)
+    episodes = ExpertData.collect(RandomPolicy(env.action_space, 1), env, n_episodes=3, seed=1)
+    for i in range(episodes.n_trajectories):
+        rows = episodes.trajectory_ids == i
+        args = (episodes.obs[rows], episodes.acts[rows], episodes.next_obs[rows], episodes.terminated[rows])
+        th.manual_seed(0)  # the SAC-style V(s') averages sampled actions: the same ones for both
+        raw = model.recover_reward(*args)
+        th.manual_seed(0)
+        relative = model.recover_reward(*args, relative_to_absorbing=True)
+        np.testing.assert_allclose(relative, raw + 0.5, rtol=1e-5, atol=1e-5)
+        discounts = gamma ** np.arange(len(raw))
+        tail = gamma ** len(raw) * value if episodes.terminated[rows][-1] else 0.0  # the absorbing stream
+        expected = discounts @ raw + tail - (value if episodes.terminated[rows][-1] else (1 - gamma ** len(raw)) * value)
+        assert discounts @ relative == pytest.approx(expected, rel=1e-4)
+
+
+def test_without_a_learned_absorbing_value_relative_rewards_are_the_rewards(cartpole_demos):
+    model_zero = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, terminal_value="zero", seed=0)
+    assert model_zero.absorbing_reward() == 0.0
+    obs = np.zeros((2, 4), dtype=np.float32)
+    raw = model_zero.recover_reward(obs, np.array([0, 1]), obs, np.array([False, True]))
+    np.testing.assert_array_equal(raw, model_zero.recover_reward(obs, np.array([0, 1]), obs, np.array([False, True]), True))
