@@ -127,6 +127,9 @@ MUJOCO = [
     Cell("HalfCheetah-v5", "HalfCheetah-v5", 1, 1, True, 300_000, "report"),
     Cell("Walker2d-v5", "Walker2d-v5", 1, 1, True, 300_000, "report"),
 ]
+#: Hopper's first expert, on whose demos the MuJoCo entries of hyperparams/iq.yml were chosen: options that might change
+#: those entries (an averaged acting policy, ...) are tried here before any report cell.
+MUJOCO_TUNE = [Cell("Hopper-v5", "Hopper-v5", 1, 1, True, 300_000, "tune")]
 #: Table 8 of the paper: imitation from the expert's states alone (online, whole demos, library defaults)
 STATE_ONLY = [
     Cell("CartPole-v1", "CartPole-v1_ppo-s1", n, 1, True, 50_000, "report", config="defaults", state_only=True)
@@ -164,6 +167,7 @@ SUITES: dict[str, tuple[list[Cell], tuple[str, ...]]] = {
     "online-tune": ([c for c in PENDULUM if c.split == "tune"], ("iq", "sqil", "bc", "gail")),
     "online-report": ([c for c in PENDULUM if c.split == "report"], ("iq", "sqil", "bc", "gail")),
     "mujoco-report": (MUJOCO, ("iq", "sqil", "bc")),
+    "mujoco-tune": (MUJOCO_TUNE, ("iq", "bc")),
     "unlisted-report": (UNLISTED, ("iq", "bc", "sqil")),
     "state-only": (STATE_ONLY, ("iq",)),
     "online-discrete-tune": ([c for c in ONLINE_DISCRETE if c.split == "tune"], ("iq", "bc", "sqil")),
