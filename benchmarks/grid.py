@@ -347,7 +347,8 @@ def train(
 #: The IQ-Learn and SQIL attributes a row records as the model resolved them (library defaults filled in).
 RESOLVED = (
     "learning_rate", "batch_size", "gamma", "ent_coef", "divergence", "alpha_chi", "value_term", "chi2_on_agent",
-    "use_target_network", "tau", "target_update_interval", "terminal_value", "target_clip", "averaged_policy_tau",
+    "use_target_network", "tau", "target_update_interval", "terminal_value", "target_clip", "absorbing_chi2_weight",
+    "averaged_policy_tau",
 )  # fmt: skip
 
 

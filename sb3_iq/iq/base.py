@@ -170,6 +170,12 @@ class IQLearn(OffPolicyAlgorithm):
     :param target_clip: clip the bootstrapped V(s') to ``[-target_clip, target_clip]`` (LS-IQ), or ``"auto"``:
         ``(r_max + alpha H_max) / (1 - gamma)`` with r_max the bound on the implicit reward that the divergence and
         its regulariser imply (chi^2 and TV only, :func:`sb3_iq.iq.losses.reward_bound`); None: no clip
+    :param absorbing_chi2_weight: weight of the chi^2 regulariser on the absorbing state's own rows
+        (``terminal_value="learned"``, chi^2 only). With weight w the absorbing reward that the objective settles on
+        when only the agent's episodes end is ``-2 alpha_chi / w``, the value it drives every agent transition away
+        from the expert's states towards when w = 1: with w = 1 a fall ties with going on in such states, with w < 1
+        a fall is worth less than any of them. Episodes the expert ends pull the absorbing reward up, and a small w
+        lets them pull harder
     :param averaged_policy_tau: act (``predict``) with a Polyak average of the policy's weights (the Q-network for
         discrete actions, the actor for continuous ones), updated with this coefficient after every gradient step;
         None: act with the trained network itself
@@ -247,6 +253,7 @@ class IQLearn(OffPolicyAlgorithm):
         lambda_gp: float = 10.0,
         terminal_value: str | None = None,
         target_clip: float | str | None = None,
+        absorbing_chi2_weight: float = 1.0,
         averaged_policy_tau: float | None = None,
         weight_decay: float | None = None,
         observation_space: spaces.Space | None = None,
@@ -318,6 +325,7 @@ class IQLearn(OffPolicyAlgorithm):
         self.lambda_gp = lambda_gp
         self.terminal_value = terminal_value if terminal_value is not None else defaults.get("terminal_value", "zero")
         self.target_clip = target_clip
+        self.absorbing_chi2_weight = absorbing_chi2_weight
         self.averaged_policy_tau = averaged_policy_tau
         self.weight_decay = _resolve_weight_decay(weight_decay, policy_kwargs, defaults.get("weight_decay", 0.0))
         self.expert_buffer = None
@@ -358,6 +366,14 @@ class IQLearn(OffPolicyAlgorithm):
             raise ValueError(f"target_clip must be a number > 0, 'auto' or None, got {self.target_clip!r}")
         if self.target_clip == "auto":
             losses.reward_bound(self.divergence, self.alpha_chi, self._chi2_covers_agent())  # raises for other distances
+        if isinstance(self.absorbing_chi2_weight, bool) or not float(self.absorbing_chi2_weight) > 0:
+            raise ValueError(f"absorbing_chi2_weight must be a number > 0, got {self.absorbing_chi2_weight!r}")
+        if float(self.absorbing_chi2_weight) != 1.0 and (self.terminal_value != "learned" or self.divergence != "chi2"):
+            raise ValueError(
+                f"absorbing_chi2_weight={self.absorbing_chi2_weight!r} weighs the chi^2 regulariser on the absorbing state's"
+                f" own rows: it needs terminal_value='learned' and divergence='chi2', got terminal_value="
+                f"{self.terminal_value!r} and divergence={self.divergence!r}"
+            )
         if self.averaged_policy_tau is not None and not 0 < float(self.averaged_policy_tau) <= 1:
             raise ValueError(f"averaged_policy_tau must be in (0, 1] or None, got {self.averaged_policy_tau!r}")
 
@@ -654,10 +670,16 @@ class IQLearn(OffPolicyAlgorithm):
         # (2B,) implicit rewards r = Q(s,a) - gamma V(s') (Eq. 11) and value differences V(s) - gamma V(s')
         rewards = losses.implicit_reward(q_sa, next_values, terminated, self.gamma)
         value_differences = losses.implicit_reward(values, next_values, terminated, self.gamma)
+        n_rows = rewards.shape[0]
         if terminal_value is not None:
             rewards, value_differences, is_expert = losses.with_absorbing_rows(
                 rewards, value_differences, is_expert, batch.terminated, terminal_value, self.gamma
             )
+        # (rows,) weight of the chi^2 regulariser: absorbing_chi2_weight on the absorbing state's own rows (appended last)
+        chi2_weights = None
+        if float(self.absorbing_chi2_weight) != 1.0 and rewards.shape[0] > n_rows:
+            chi2_weights = th.ones_like(rewards)
+            chi2_weights[n_rows:] = float(self.absorbing_chi2_weight)
         expert_reward = rewards[is_expert]
         terms: dict[str, th.Tensor] = {}
         # Eq. 9, first term: -E_{rho_E}[phi(r)]; the chi^2 regulariser is logged on its own (chi2_loss).
@@ -665,8 +687,11 @@ class IQLearn(OffPolicyAlgorithm):
         if self.divergence == "chi2":
             # Online with chi2_on_agent the regulariser is the mean over all 2B rows, expert and agent alike, so each
             # source weighs half as much as the expert rows alone do offline (docs/iq_learn.md).
-            regularised = rewards if self._chi2_covers_agent() else expert_reward
-            terms["chi2_loss"] = losses.chi2_regularizer(regularised, self.alpha_chi)
+            if self._chi2_covers_agent():
+                terms["chi2_loss"] = losses.chi2_regularizer(rewards, self.alpha_chi, chi2_weights)
+            else:
+                weights = None if chi2_weights is None else chi2_weights[is_expert]
+                terms["chi2_loss"] = losses.chi2_regularizer(expert_reward, self.alpha_chi, weights)
         # Eq. 9, second term, estimated as in Sec. 5.1 (Corollary A.2.1)
         if self.value_term == "v0":
             assert initial_values is not None

@@ -166,16 +166,21 @@ def expert_term(expert_reward: th.Tensor, divergence: str, alpha_chi: float = 0.
     return -phi(expert_reward, divergence, alpha_chi).mean()
 
 
-def chi2_regularizer(implicit_rewards: th.Tensor, alpha_chi: float = 0.5) -> th.Tensor:
+def chi2_regularizer(implicit_rewards: th.Tensor, alpha_chi: float = 0.5, weights: th.Tensor | None = None) -> th.Tensor:
     """The chi^2 reward regulariser psi(r) = r^2 / (4 alpha) (Appendix B.1), averaged over the samples given.
 
     Used with expert and agent implicit rewards together when the regulariser covers both (Appendix D.1.2).
 
     :param implicit_rewards: (batch,) implicit rewards (Eq. 11)
     :param alpha_chi: chi^2 scale
+    :param weights: (batch,) per-sample weights of psi, or None (all 1); the mean is still over the batch, so a weight
+        below 1 loosens the regulariser on that sample alone
     :return: scalar
     """
-    return (implicit_rewards**2).mean() / (4.0 * alpha_chi)
+    squares = implicit_rewards**2
+    if weights is not None:
+        squares = weights * squares
+    return squares.mean() / (4.0 * alpha_chi)
 
 
 def value_difference_term(values: th.Tensor, next_values: th.Tensor, terminated: th.Tensor, gamma: float) -> th.Tensor:

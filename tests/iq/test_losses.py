@@ -116,6 +116,8 @@ def test_chi2_regulariser():
     # mean(1, 4, 9) / (4 * 0.5) = (14 / 3) / 2
     assert losses.chi2_regularizer(t(1.0, -2.0, 3.0), 0.5).item() == pytest.approx(7.0 / 3.0)
     assert losses.chi2_regularizer(t(2.0), 2.0).item() == pytest.approx(0.5)
+    # weighted: (1 * 1 + 0.5 * 4 + 0 * 9) / 3 / (4 * 0.5) = 0.5, the mean still over all three samples
+    assert losses.chi2_regularizer(t(1.0, -2.0, 3.0), 0.5, t(1.0, 0.5, 0.0)).item() == pytest.approx(0.5)
 
 
 def test_value_difference_term():

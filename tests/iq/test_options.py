@@ -81,6 +81,41 @@ def test_learned_terminal_value_replaces_zero_after_a_termination(cartpole_demos
     assert grad.item() != 0.0
 
 
+@pytest.mark.parametrize("weight", [1.0, 0.25])
+def test_the_absorbing_chi2_weight_moves_the_absorbing_rewards_optimum(weight, cartpole_demos):
+    # Only the agent's rows end (rows 2, 3), and the bootstrap after them is fixed, so V_a reaches the loss through the
+    # two absorbing rows alone. Over the 6 rows, with r_a = (1 - gamma) V_a: chi^2 2 w r_a^2 / (4 alpha) / 6 and the
+    # mixture value term 2 r_a / 6, stationary at r_a = -2 alpha / w; with alpha = 0.5, gamma = 0.5: V_a = -2 / w.
+    model = IQLearn(
+        "MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=True, gamma=0.5, absorbing_chi2_weight=weight,
+        policy_kwargs=TINY,
+    )  # fmt: skip
+    assert model.terminal_value == "learned" and model.value_term == "mixture" and model._chi2_covers_agent()
+    q_sa, values, next_values = t(1.0, 0.5, 0.0, -1.0), t(2.0, 1.0, 0.5, 0.0), t(100.0, -50.0, 3.0, 1.0)
+    batch = _Batch(th.zeros(4, 4), th.zeros(4, 1), th.zeros(4, 4), t(0.0, 0.0, 1.0, 1.0), n_expert=2)
+
+    def gradient_at(v: float) -> float:
+        v_a = th.tensor([v], requires_grad=True)
+        terms = model._critic_objective(q_sa, values, next_values, batch, None, v_a, th.tensor([3.0]))
+        (grad,) = th.autograd.grad(terms["loss"], v_a)
+        return grad.item()
+
+    optimum = -2.0 / weight
+    assert gradient_at(optimum) == pytest.approx(0.0, abs=1e-6)
+    assert gradient_at(optimum - 1.0) < 0.0 < gradient_at(optimum + 1.0)
+
+
+def test_the_absorbing_chi2_weight_is_checked(cartpole_demos):
+    with pytest.raises(ValueError, match=r"absorbing_chi2_weight must be a number > 0, got 0\.0"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=True, absorbing_chi2_weight=0.0)
+    with pytest.raises(ValueError, match="needs terminal_value='learned' and divergence='chi2', got terminal_value='zero'"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=False, absorbing_chi2_weight=0.5)
+    with pytest.raises(ValueError, match="divergence='js'"):
+        IQLearn(
+            "MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=True, divergence="js", absorbing_chi2_weight=0.5
+        )
+
+
 @pytest.mark.parametrize("online", [True, False], ids=["online", "offline"])
 @pytest.mark.parametrize("discrete", [True, False], ids=["soft_q", "sac"])
 def test_all_options_train_save_and_load(online, discrete, cartpole_demos, pendulum_demos, tmp_path):
