@@ -171,11 +171,10 @@ class IQLearn(OffPolicyAlgorithm):
         ``(r_max + alpha H_max) / (1 - gamma)`` with r_max the bound on the implicit reward that the divergence and
         its regulariser imply (chi^2 and TV only, :func:`sb3_iq.iq.losses.reward_bound`); None: no clip
     :param absorbing_chi2_weight: weight of the chi^2 regulariser on the absorbing state's own rows
-        (``terminal_value="learned"``, chi^2 only). With weight w the absorbing reward that the objective settles on
-        when only the agent's episodes end is ``-2 alpha_chi / w``, the value it drives every agent transition away
-        from the expert's states towards when w = 1: with w = 1 a fall ties with going on in such states, with w < 1
-        a fall is worth less than any of them. Episodes the expert ends pull the absorbing reward up, and a small w
-        lets them pull harder
+        (``terminal_value="learned"``, chi^2 only). When only the agent's episodes end, the objective settles the
+        absorbing reward at ``-2 alpha_chi / w``. It drives the agent's transitions in states the expert never visits
+        to ``-2 alpha_chi``, so with w = 1 a fall there ties with going on, and with w < 1 a fall is worth less.
+        Episodes the expert ends pull the absorbing reward up, and a small w lets them pull harder
     :param averaged_policy_tau: act (``predict``) with a Polyak average of the policy's weights (the Q-network for
         discrete actions, the actor for continuous ones), updated with this coefficient after every gradient step;
         None: act with the trained network itself
