@@ -348,7 +348,7 @@ def train(
 RESOLVED = (
     "learning_rate", "batch_size", "gamma", "ent_coef", "divergence", "alpha_chi", "value_term", "chi2_on_agent",
     "use_target_network", "tau", "target_update_interval", "terminal_value", "target_clip", "absorbing_chi2_weight",
-    "averaged_policy_tau",
+    "averaged_policy_tau", "offline_warmup_steps",
 )  # fmt: skip
 
 

@@ -268,13 +268,18 @@ def grid_tables(grid_rows: list[dict[str, Any]], images: Path | None = None) -> 
         paper = {("CartPole-v1", 1): "452 +- 50", ("CartPole-v1", 10): "485 +- 25", ("LunarLander-v3", 1): "20 +- 102",
                  ("LunarLander-v3", 10): "220 +- 69"}  # fmt: skip
         lines = [
-            "| env | demos | final return | best-of-training | normalised final | seeds | paper |",
-            "|---|---|---|---|---|---|---|",
+            "| env | demos | setting | final return | best-of-training | normalised final | seeds | paper |",
+            "|---|---|---|---|---|---|---|---|",
         ]
-        for key in sorted({(r["env_id"], r["n_demos"], r["budget"]) for r in state}):
-            rs = [r for r in state if (r["env_id"], r["n_demos"], r["budget"]) == key]
+        # the library defaults first in each cell, then runs of other settings (or of earlier defaults), by name
+        for key in sorted(
+            {(r["env_id"], r["n_demos"], r["budget"], r["variant"]) for r in state},
+            key=lambda k: (*k[:3], k[3] != "default", k[3]),
+        ):
+            rs = [r for r in state if (r["env_id"], r["n_demos"], r["budget"], r["variant"]) == key]
             best, normalised = np.mean([r["best_return"] for r in rs]), np.mean([r["normalised_final"] for r in rs])
-            lines.append(f"| {key[0]} | {key[1]} | {_mean_std([r['final_return'] for r in rs])} | {best:.1f} | "
+            setting = "defaults" if key[3] == "default" else f"`{key[3]}`"
+            lines.append(f"| {key[0]} | {key[1]} | {setting} | {_mean_std([r['final_return'] for r in rs])} | {best:.1f} | "
                          f"{normalised:.2f} | {len(rs)} | {paper.get(key[:2], '-')} |")  # fmt: skip
         out["state"] = lines
     ablation = [

@@ -76,7 +76,7 @@ LunarLander-v3:
 # ---------------------------------------------------------------------------------------------------------
 # Discrete actions, online: soft-Q learning with the agent's own transitions (value term "mixture", chi^2
 # on expert and agent samples, hard target copies every 4 updates, a learned value of the absorbing state after a
-# termination: IQLearn's online defaults).
+# termination and LS-IQ's bootstrap clip, target_clip "auto": IQLearn's online defaults).
 # ---------------------------------------------------------------------------------------------------------
 MountainCar-v0:
   n_timesteps: !!float 1e5

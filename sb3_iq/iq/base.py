@@ -100,8 +100,8 @@ class IQLearn(OffPolicyAlgorithm):
       the actor taking the SAC step towards ``exp(Q/alpha)`` (Lemma A.4).
 
     Defaults left as ``None`` are filled per variant from the authors' reported settings (Appendix D):
-    soft-Q: critic lr 1e-4, batch 32 per source; online, hard target copies every 4 updates and the learned value of
-    absorbing states (``terminal_value="learned"``); offline, where the
+    soft-Q: critic lr 1e-4, batch 32 per source; online, hard target copies every 4 updates, the learned value of
+    absorbing states (``terminal_value="learned"``) and LS-IQ's bootstrap clip (``target_clip="auto"``); offline, where the
     authors use no target network, a soft one (tau 0.005 every update) and weight decay 1e-4, which keep the final
     policy from collapsing on tiny demo sets;
     SAC-style: critic and actor lr 3e-4 (the authors use 3e-5 for the actor on harder tasks), batch 256 per
@@ -169,7 +169,9 @@ class IQLearn(OffPolicyAlgorithm):
         agent on an env that ends episodes on failure can learn to end them at once, ``"zero"`` offline
     :param target_clip: clip the bootstrapped V(s') to ``[-target_clip, target_clip]`` (LS-IQ), or ``"auto"``:
         ``(r_max + alpha H_max) / (1 - gamma)`` with r_max the bound on the implicit reward that the divergence and
-        its regulariser imply (chi^2 and TV only, :func:`sb3_iq.iq.losses.reward_bound`); None: no clip
+        its regulariser imply (chi^2 and TV only, :func:`sb3_iq.iq.losses.reward_bound`); ``"none"``: no clip.
+        None: ``"auto"`` online for discrete actions with chi^2 or TV, where unclipped runs that reached the expert
+        drifted off it; no clip otherwise
     :param absorbing_chi2_weight: weight of the chi^2 regulariser on the absorbing state's own rows
         (``terminal_value="learned"``, chi^2 only). When only the agent's episodes end, the objective settles the
         absorbing reward at ``-2 alpha_chi / w``. It drives the agent's transitions in states the expert never visits
@@ -178,6 +180,11 @@ class IQLearn(OffPolicyAlgorithm):
     :param averaged_policy_tau: act (``predict``) with a Polyak average of the policy's weights (the Q-network for
         discrete actions, the actor for continuous ones), updated with this coefficient after every gradient step;
         None: act with the trained network itself
+    :param offline_warmup_steps: online, gradient steps of the offline objective (expert transitions alone, value
+        term ``"expert"``) taken when learning starts on a model that has not been trained yet, before the first env
+        step, so that the agent's own transitions come from a policy that already imitates the demos rather than from a
+        random one (the first ``learning_starts`` steps still act at random, as in SB3). It needs the demos' actions.
+        0: none
     :param weight_decay: L2 penalty of the optimisers (Adam's ``weight_decay``, set through the policy's
         ``optimizer_kwargs``). None: the variant's default, 1e-4 for soft-Q offline, where without it the Q-values keep
         growing once the demo actions are fitted and the greedy policy drifts away from the expert's late in training,
@@ -254,6 +261,7 @@ class IQLearn(OffPolicyAlgorithm):
         target_clip: float | str | None = None,
         absorbing_chi2_weight: float = 1.0,
         averaged_policy_tau: float | None = None,
+        offline_warmup_steps: int = 0,
         weight_decay: float | None = None,
         observation_space: spaces.Space | None = None,
         action_space: spaces.Space | None = None,
@@ -323,9 +331,10 @@ class IQLearn(OffPolicyAlgorithm):
         )
         self.lambda_gp = lambda_gp
         self.terminal_value = terminal_value if terminal_value is not None else defaults.get("terminal_value", "zero")
-        self.target_clip = target_clip
+        self.target_clip = _resolve_target_clip(target_clip, defaults.get("target_clip"), divergence)
         self.absorbing_chi2_weight = absorbing_chi2_weight
         self.averaged_policy_tau = averaged_policy_tau
+        self.offline_warmup_steps = offline_warmup_steps
         self.weight_decay = _resolve_weight_decay(weight_decay, policy_kwargs, defaults.get("weight_decay", 0.0))
         self.expert_buffer = None
         self.state_only = False
@@ -362,7 +371,7 @@ class IQLearn(OffPolicyAlgorithm):
             raise ValueError("terminal_value='learned' learns (1 - gamma) V of the absorbing state: it needs gamma < 1")
         clip = self.target_clip
         if clip is not None and clip != "auto" and (isinstance(clip, str) or not float(clip) > 0):
-            raise ValueError(f"target_clip must be a number > 0, 'auto' or None, got {self.target_clip!r}")
+            raise ValueError(f"target_clip must be a number > 0, 'auto', 'none' or None, got {self.target_clip!r}")
         if self.target_clip == "auto":
             losses.reward_bound(self.divergence, self.alpha_chi, self._chi2_covers_agent())  # raises for other distances
         if isinstance(self.absorbing_chi2_weight, bool) or not float(self.absorbing_chi2_weight) > 0:
@@ -375,6 +384,13 @@ class IQLearn(OffPolicyAlgorithm):
             )
         if self.averaged_policy_tau is not None and not 0 < float(self.averaged_policy_tau) <= 1:
             raise ValueError(f"averaged_policy_tau must be in (0, 1] or None, got {self.averaged_policy_tau!r}")
+        warmup = self.offline_warmup_steps
+        if isinstance(warmup, bool) or not isinstance(warmup, int) or warmup < 0:
+            raise ValueError(f"offline_warmup_steps must be an integer >= 0, got {warmup!r}")
+        if warmup > 0 and not self.online:
+            raise ValueError(
+                f"offline_warmup_steps={warmup} warms an online run up on the demos alone: offline, every step is such a step"
+            )
 
     def _chi2_covers_agent(self) -> bool:
         """Whether the chi^2 regulariser is applied to the agent's samples as well as the expert's."""
@@ -543,6 +559,37 @@ class IQLearn(OffPolicyAlgorithm):
             return super().learn(total_timesteps, callback, interval, tb_log_name, reset_num_timesteps, progress_bar)
         interval = OFFLINE_LOG_INTERVAL if log_interval is None else log_interval
         return self._learn_offline(total_timesteps, callback, interval, tb_log_name, reset_num_timesteps, progress_bar)
+
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
+        total_timesteps, callback = super()._setup_learn(
+            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+        )
+        if self.offline_warmup_steps > 0 and self._n_updates == 0:
+            self._warm_up_offline(self.offline_warmup_steps)
+        return total_timesteps, callback
+
+    def _warm_up_offline(self, gradient_steps: int) -> None:
+        """``gradient_steps`` updates of the offline objective, before an online run collects anything."""
+        if self.state_only:
+            raise ValueError(
+                "offline_warmup_steps needs the demos' actions: these demos are state-only, and state-only learning is"
+                " online only"
+            )
+        online, value_term = self.online, self.value_term
+        # The offline objective is the online one on expert rows alone with the value term over the expert's
+        # transitions (Sec. 5.1): switching the two attributes selects it in _sample_batch and _critic_objective.
+        self.online, self.value_term = False, "expert"
+        try:
+            self.train(gradient_steps=gradient_steps, batch_size=self.batch_size)
+        finally:
+            self.online, self.value_term = online, value_term
 
     def _learn_offline(
         self: SelfIQLearn,
@@ -932,6 +979,19 @@ def _check_batch_size(batch_size: Any) -> None:
         return
     if isinstance(batch_size, bool) or not isinstance(batch_size, int | np.integer) or batch_size <= 0:
         raise ValueError(f"batch_size must be an int > 0 (per source), got {batch_size!r}")
+
+
+def _resolve_target_clip(target_clip: float | str | None, default: float | str | None, divergence: str) -> float | str | None:
+    """The clip a model trains with: None (no clip), a bound, or ``"auto"``.
+
+    ``None`` takes the variant's default, ``"auto"`` only where the divergence bounds the reward (chi^2, TV); ``"none"``
+    asks for no clip where the default has one.
+    """
+    if target_clip is None:
+        return default if default != "auto" or divergence in ("chi2", "tv") else None
+    if isinstance(target_clip, str) and target_clip == "none":
+        return None
+    return target_clip
 
 
 def _resolve_weight_decay(weight_decay: float | None, policy_kwargs: dict[str, Any] | None, default: float) -> float:

@@ -36,7 +36,11 @@ class IQLearnSoftQ(IQLearn):
         # away from the expert's states, ending an episode is worth more than going on, and on CartPole from one demo
         # (tuning demos, 5e4 steps) one seed of five learned to fall at once (final 21; mean over five 306.0). With the
         # learned value: mean 443.6, worst seed 390.7 (docs/benchmarks.md).
-        online=dict(tau=1.0, target_update_interval=4, use_target_network=True, terminal_value="learned"),
+        # Online, LS-IQ's bootstrap clip as well ("auto", chi^2 and TV only): the runs reach the expert and then lose
+        # it, and bounding V(s') by what the regularised reward allows kept more of them there (CartPole from one demo,
+        # tuning demos of a DQN expert, five seeds: final mean 376.5 against 280.4 unclipped; of a PPO expert 440.9
+        # against 443.6; MountainCar-v0 unchanged, the clip never acting there: docs/benchmarks.md).
+        online=dict(tau=1.0, target_update_interval=4, use_target_network=True, terminal_value="learned", target_clip="auto"),
         # Offline, weight decay too: once the demo actions are fitted the cross-entropy part of the loss vanishes and
         # the Q-values keep growing (offline LunarLander, one demo, no weight decay: the Q-gap between actions at states
         # off the demos went from 0.9 to 4671 over 1e5 updates and the return from 268 to -583; with 1e-4 the gap

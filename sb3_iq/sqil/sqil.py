@@ -142,7 +142,12 @@ class SQIL(IQLearn):
 class SQILSoftQ(SQIL, IQLearnSoftQ):
     """SQIL for discrete actions: soft Q-learning, ``pi = softmax(Q / alpha)``. See :class:`SQIL`."""
 
-    variant_defaults: ClassVar[dict[str, Any]] = {**IQLearnSoftQ.variant_defaults, "use_target_network": True}
+    # SQIL's reward is fixed (1 or 0): IQ-Learn's bootstrap clip, bounded by the implicit reward, is not its own.
+    variant_defaults: ClassVar[dict[str, Any]] = {
+        **IQLearnSoftQ.variant_defaults,
+        "use_target_network": True,
+        "online": {**IQLearnSoftQ.variant_defaults["online"], "target_clip": None},
+    }
 
 
 class SQILSAC(SQIL, IQLearnSAC):

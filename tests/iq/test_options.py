@@ -70,7 +70,13 @@ def test_target_clip_clips_the_bootstrapped_values(cartpole_demos):
 
 def test_learned_terminal_value_replaces_zero_after_a_termination(cartpole_demos):
     model = IQLearn(
-        "MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, terminal_value="learned", gamma=0.5, policy_kwargs=TINY
+        "MlpPolicy",
+        "CartPole-v1",
+        expert_data=cartpole_demos,
+        terminal_value="learned",
+        target_clip="none",  # V(s') = 100 below: unclipped
+        gamma=0.5,
+        policy_kwargs=TINY,
     )
     v_a = th.tensor([4.0], requires_grad=True)
     terms = objective_of(model, terminal_value=v_a)
@@ -128,6 +134,7 @@ def test_all_options_train_save_and_load(online, discrete, cartpole_demos, pendu
         terminal_value="learned",
         target_clip="auto",
         averaged_policy_tau=0.05,
+        offline_warmup_steps=5 if online else 0,
         batch_size=8,
         learning_starts=20,
         buffer_size=500,
@@ -135,6 +142,8 @@ def test_all_options_train_save_and_load(online, discrete, cartpole_demos, pendu
         seed=0,
     )
     model.learn(60)
+    # online: the warm-up's 5 updates, then one per env step from learning_starts on
+    assert model._n_updates == (5 + 60 - 20 if online else 60)
     assert np.isfinite(model.logger.name_to_value["train/loss"])
     model.save(tmp_path / "m")
     loaded = IQLearn.load(tmp_path / "m.zip")
@@ -310,6 +319,31 @@ def test_the_terminal_value_defaults_to_learned_online_only(cartpole_demos, pend
     assert chosen.terminal_value == "zero"
 
 
+def test_the_target_clip_defaults_to_auto_online_for_discrete_actions_only(cartpole_demos, pendulum_demos, tmp_path):
+    from sb3_iq import SQIL
+
+    cartpole, pendulum = gym.make("CartPole-v1"), gym.make("Pendulum-v1")
+    kwargs = dict(policy_kwargs=TINY, learning_starts=0)
+    online = IQLearn("MlpPolicy", cartpole, expert_data=cartpole_demos, **kwargs)
+    assert online.target_clip == "auto"
+    assert online._target_clip_bound() == pytest.approx((2.0 + 0.01 * np.log(2)) / 0.01)
+    assert IQLearn("MlpPolicy", cartpole, expert_data=cartpole_demos, divergence="tv", **kwargs).target_clip == "auto"
+    # a divergence that bounds no reward gets no clip rather than an error
+    assert IQLearn("MlpPolicy", cartpole, expert_data=cartpole_demos, divergence="js", **kwargs).target_clip is None
+    offline = IQLearn("MlpPolicy", cartpole, expert_data=cartpole_demos, online=False, policy_kwargs=TINY)
+    assert offline.target_clip is None and offline._target_clip_bound() is None
+    assert IQLearn("MlpPolicy", pendulum, expert_data=pendulum_demos, **kwargs).target_clip is None
+    assert SQIL("MlpPolicy", cartpole, expert_data=cartpole_demos, **kwargs).target_clip is None
+    unclipped = IQLearn("MlpPolicy", cartpole, expert_data=cartpole_demos, target_clip="none", **kwargs)
+    assert unclipped.target_clip is None and unclipped._target_clip_bound() is None
+    assert IQLearn("MlpPolicy", cartpole, expert_data=cartpole_demos, target_clip=5.0, **kwargs)._target_clip_bound() == 5.0
+    # a saved model keeps what it resolved to, whatever today's default
+    unclipped.save(tmp_path / "unclipped.zip")
+    assert IQLearn.load(tmp_path / "unclipped.zip", env=cartpole).target_clip is None
+    online.save(tmp_path / "online.zip")
+    assert IQLearn.load(tmp_path / "online.zip", env=cartpole).target_clip == "auto"
+
+
 def test_without_terminations_the_learned_terminal_value_changes_nothing(pendulum_demos):
     # Pendulum's episodes only time out: the absorbing state is never entered, so its parameter gets no gradient and the
     # run is the one V = 0 gives, update for update (the Pendulum benchmarks hold under either default).
@@ -326,3 +360,53 @@ def test_without_terminations_the_learned_terminal_value_changes_nothing(pendulu
     assert set(learned_state) - absorbing == set(zero_state)
     for key, value in zero_state.items():
         assert th.equal(learned_state[key], value), key
+
+
+class _PoleAngleRule:
+    """A CartPole expert that pushes towards the side the pole leans to: a rule a tiny network fits quickly."""
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=False):
+        return (np.asarray(obs)[:, 2] > 0).astype(np.int64), None
+
+
+def _demo_accuracy(model, demos) -> float:
+    actions, _ = model.predict(demos.obs, deterministic=True)
+    return float(np.mean(actions == demos.acts))
+
+
+def test_the_offline_warmup_imitates_the_demos_before_the_first_env_step(tmp_path):
+    from sb3_iq import ExpertData
+
+    env = gym.make("CartPole-v1", max_episode_steps=50)
+    demos = ExpertData.collect(_PoleAngleRule(), env, 4, seed=0)
+    kwargs = dict(policy_kwargs=TINY, learning_rate=1e-3, learning_starts=1000, seed=0)
+    warmed = IQLearn("MlpPolicy", env, expert_data=demos, offline_warmup_steps=400, **kwargs)
+    cold = IQLearn("MlpPolicy", env, expert_data=demos, **kwargs)
+    seen_by_callback: list[int] = []
+    # the callback's first call comes after the warm-up: all 400 updates are done before any env step
+    warmed.learn(20, callback=lambda _locals, _globals: seen_by_callback.append(warmed._n_updates) or True)
+    cold.learn(20)
+    assert seen_by_callback[0] == 400 and warmed._n_updates == 400  # learning_starts: no online update yet
+    assert cold._n_updates == 0
+    assert _demo_accuracy(warmed, demos) >= 0.9 > _demo_accuracy(cold, demos) + 0.1
+    # a trained model is not warmed up again when learning goes on, after loading too
+    warmed.save(tmp_path / "warmed.zip")
+    loaded = IQLearn.load(tmp_path / "warmed.zip", env=env)
+    assert loaded.offline_warmup_steps == 400
+    loaded.set_expert_data(demos)  # the demos are not saved with a model
+    loaded.learn(10, reset_num_timesteps=False)
+    assert loaded._n_updates == 400
+
+
+def test_the_offline_warmup_is_checked(cartpole_demos):
+    with pytest.raises(ValueError, match="offline_warmup_steps must be an integer >= 0, got -1"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, offline_warmup_steps=-1)
+    with pytest.raises(ValueError, match="offline_warmup_steps must be an integer >= 0, got True"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, offline_warmup_steps=True)
+    with pytest.raises(ValueError, match="offline, every step is such a step"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=False, offline_warmup_steps=10)
+    states = IQLearn(
+        "MlpPolicy", "CartPole-v1", expert_data=cartpole_demos.without_actions(), offline_warmup_steps=10, policy_kwargs=TINY
+    )
+    with pytest.raises(ValueError, match="needs the demos' actions"):
+        states.learn(10)
