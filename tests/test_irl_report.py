@@ -101,3 +101,16 @@ def test_the_maze_section_shows_the_current_default_first_and_keeps_other_settin
     )
     assert lines[1] == "With `terminal_value=zero`: -97.8 (seed 0), -14.8 (seed 1)."
     assert (tmp_path / "irl_pointmaze.png").is_file()
+
+
+def test_the_state_only_table_keeps_the_defaults_apart_from_earlier_defaults():
+    def row(variant: str, seed: int, final: float) -> dict:
+        return dict(env_id="CartPole-v1", n_demos=1, budget=50_000, variant=variant, seed=seed, state_only=True,
+                    split="report", online=True, final_return=final, best_return=final, normalised_final=final / 500,
+                    method="iq")  # fmt: skip
+
+    rows = [row("target_clip=none", 0, 100.0), row("default", 0, 500.0), row("default", 1, 400.0)]
+    lines = irl_report.grid_tables(rows)["state"]
+    assert lines[2].startswith("| CartPole-v1 | 1 | defaults | 450.0 +- 50.0 |") and "| 2 | 452 +- 50 |" in lines[2]
+    assert lines[3].startswith("| CartPole-v1 | 1 | `target_clip=none` | 100.0 +- 0.0 |") and "| 1 |" in lines[3]
+    assert len(lines) == 4
