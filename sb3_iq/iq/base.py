@@ -988,7 +988,7 @@ def _resolve_target_clip(target_clip: float | str | None, default: float | str |
     asks for no clip where the default has one.
     """
     if target_clip is None:
-        return default if default != "auto" or divergence in ("chi2", "tv") else None
+        return default if default != "auto" or divergence in losses.REWARD_BOUNDED_DIVERGENCES else None
     if isinstance(target_clip, str) and target_clip == "none":
         return None
     return target_clip

@@ -251,6 +251,10 @@ def gradient_penalty(gradients: th.Tensor, lambda_gp: float = 10.0) -> th.Tensor
     return lambda_gp * ((gradients.norm(2, dim=1) - 1.0) ** 2).mean()
 
 
+#: The divergences whose regularised objective bounds the implicit reward (:func:`reward_bound`).
+REWARD_BOUNDED_DIVERGENCES = ("chi2", "tv")
+
+
 def reward_bound(divergence: str, alpha_chi: float, regularised_on_agent: bool) -> float:
     """The largest |implicit reward| the regularised objective leads to, for the bootstrap clip (LS-IQ, Sec. 4).
 

@@ -45,6 +45,13 @@ def test_reward_bounds():
     assert losses.reward_bound("tv", 0.5, regularised_on_agent=True) == 0.5
     with pytest.raises(ValueError, match="no reward bound is known for divergence='js'"):
         losses.reward_bound("js", 0.5, True)
+    # the divergences the online soft-Q default clips for are exactly those with a bound
+    for divergence in losses.DIVERGENCES:
+        if divergence in losses.REWARD_BOUNDED_DIVERGENCES:
+            assert losses.reward_bound(divergence, 0.5, True) > 0
+        else:
+            with pytest.raises(ValueError, match="no reward bound is known"):
+                losses.reward_bound(divergence, 0.5, True)
 
 
 # ------------------------------------------------------------------ the objective with the options
