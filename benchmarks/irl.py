@@ -96,7 +96,11 @@ def loop(seeds: list[int]) -> None:
     assert not np.any(np.asarray(demo.obs)[:, 2]), "the demo must not visit s2"
     for seed in seeds:
         for method in ("bc", "sqil", "iq"):
-            if done("loop", method=method, seed=seed):
+            # --iq-set changes IQ-Learn's runs only: those rows carry the overrides, and the baselines run once
+            overrides = dict(IQ_OVERRIDES) if method == "iq" else {}
+            if method != "iq" and IQ_OVERRIDES:
+                continue
+            if done("loop", method=method, seed=seed, **({"iq_overrides": overrides} if overrides else {})):
                 continue
             th.manual_seed(seed)
             env = gym.wrappers.TimeLimit(LoopMDP(p=0.5), 100)
@@ -104,14 +108,15 @@ def loop(seeds: list[int]) -> None:
                 model: Any = BC(env.observation_space, env.action_space, [64, 64], th.nn.ELU, 1e-3, seed).learn(demo, 2000, 32)
             else:
                 algo = SQIL if method == "sqil" else IQLearn
-                model = algo("MlpPolicy", env, expert_data=demo, learning_starts=200, seed=seed)
+                model = algo("MlpPolicy", env, expert_data=demo, learning_starts=200, seed=seed, **overrides)
                 model.learn(10_000)
             eval_env = make_vec_env(lambda: LoopMDP(p=0.5), n_envs=5, seed=1000 + seed)
             mean, std = evaluate_policy(model, eval_env, n_eval_episodes=20, deterministic=True)
             probe = LoopMDP.OBSERVATIONS
             actions, _ = model.predict(probe, deterministic=True)
             record(dict(experiment="loop", method=method, seed=seed, mean_return=float(mean), std_return=float(std),
-                        action_in_s2=int(actions[2]), demo_steps=len(demo)))  # fmt: skip
+                        action_in_s2=int(actions[2]), demo_steps=len(demo),
+                        **({"iq_overrides": overrides} if overrides else {})))  # fmt: skip
 
 
 # ------------------------------------------------------------------ tabular IQ-Learn against MaxEnt IRL
@@ -176,7 +181,8 @@ TRANSFER = {
 
 #: ``--env``: the envs of the transfer and correlation experiments to run (all when empty)
 ENVS: list[str] = []
-#: ``--iq-set KEY=VALUE``: IQ-Learn arguments of the transfer and correlation experiments on top of ``TRANSFER``'s
+#: ``--iq-set KEY=VALUE``: IQ-Learn arguments of the transfer and correlation experiments on top of ``TRANSFER``'s,
+#: and of the Loop MDP's IQ-Learn runs (its baselines are then not run again)
 IQ_OVERRIDES: dict[str, Any] = {}
 
 
@@ -332,7 +338,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--env", nargs="+", default=[], help="transfer, correlation: only these envs")
     parser.add_argument(
-        "--iq-set", action="append", default=[], metavar="KEY=VALUE", help="transfer, correlation: an IQ-Learn argument"
+        "--iq-set", action="append", default=[], metavar="KEY=VALUE", help="transfer, correlation, loop: an IQ-Learn argument"
     )
     args = parser.parse_args()
     ENVS[:] = args.env

@@ -36,13 +36,13 @@ def loop_table(rows: list[dict[str, Any]]) -> list[str]:
              "|---|---|---|---|---|"]  # fmt: skip
     paper = {"bc": "54 +- 5", "sqil": "100 +- 0", "iq": "100 +- 0"}
     names = {"bc": "BC", "sqil": "SQIL", "iq": "IQ-Learn (online, chi^2)"}
-    for method in ("bc", "sqil", "iq"):
-        ms = [r for r in runs if r["method"] == method]
+    settings = sorted({_iq_setting(r) for r in runs if r["method"] == "iq"} - {"default"})
+    for method, setting in [("bc", "default"), ("sqil", "default"), ("iq", "default"), *(("iq", name) for name in settings)]:
+        ms = [r for r in runs if r["method"] == method and _iq_setting(r) == setting]
         if ms:
             actions = ", ".join(f"a{r['action_in_s2']}" for r in sorted(ms, key=lambda r: r["seed"]))
-            lines.append(
-                f"| {names[method]} | {_mean_std([r['mean_return'] for r in ms])} | {actions} | {len(ms)} | {paper[method]} |"
-            )
+            name, reported = (names[method], paper[method]) if setting == "default" else (f"{names[method]}, {setting}", "-")
+            lines.append(f"| {name} | {_mean_std([r['mean_return'] for r in ms])} | {actions} | {len(ms)} | {reported} |")
     return lines
 
 

@@ -114,3 +114,17 @@ def test_the_state_only_table_keeps_the_defaults_apart_from_earlier_defaults():
     assert lines[2].startswith("| CartPole-v1 | 1 | defaults | 450.0 +- 50.0 |") and "| 2 | 452 +- 50 |" in lines[2]
     assert lines[3].startswith("| CartPole-v1 | 1 | `target_clip=none` | 100.0 +- 0.0 |") and "| 1 |" in lines[3]
     assert len(lines) == 4
+
+
+def test_the_loop_table_keeps_iq_learn_settings_apart():
+    def row(method: str, seed: int, mean: float, action: int, overrides: dict | None = None) -> dict:
+        extra = {"iq_overrides": overrides} if overrides else {}
+        return dict(experiment="loop", method=method, seed=seed, mean_return=mean, action_in_s2=action, **extra)
+
+    rows = [row("bc", 0, 54.0, 0), row("iq", 0, 100.0, 1), row("iq", 1, 100.0, 1),
+            row("iq", 0, 62.0, 0, {"value_term": "expert"}), row("iq", 1, 100.0, 1, {"value_term": "expert"})]  # fmt: skip
+    lines = irl_report.loop_table(rows)
+    assert lines[2] == "| BC | 54.0 +- 0.0 | a0 | 1 | 54 +- 5 |"
+    assert lines[3] == "| IQ-Learn (online, chi^2) | 100.0 +- 0.0 | a1, a1 | 2 | 100 +- 0 |"
+    assert lines[4] == "| IQ-Learn (online, chi^2), value_term=expert | 81.0 +- 19.0 | a0, a1 | 2 | - |"
+    assert len(lines) == 5

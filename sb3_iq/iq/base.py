@@ -150,7 +150,9 @@ class IQLearn(OffPolicyAlgorithm):
     :param value_term: estimator of ``(1 - gamma) E_{p0}[V(s0)]``: ``"mixture"`` (half agent, half expert
         transitions), ``"expert"`` (expert transitions), ``"v0"`` (the expert trajectories' initial states,
         taken before any subsampling) or ``"v0_expert"`` ((1 - gamma) times the mean V over the expert batch's
-        states, standing in for the initial states as the authors' code does for its "v0")
+        states, standing in for the initial states as the authors' code does for its "v0"). With state-only demos
+        ``"expert"`` is refused: over the expert's states with the policy's own actions it cancels the expert term but
+        for the policy's entropy
     :param chi2_on_agent: apply the chi^2 regulariser to the agent's samples as well as the expert's
         (Appendix D.1.2, F.1.1); only meaningful online with ``divergence="chi2"``
     :param use_target_network: compute V(s') with a target network (without one, V(s') is part of the
@@ -516,6 +518,14 @@ class IQLearn(OffPolicyAlgorithm):
             )
         if self.state_only and self.divergence == "w1":
             raise ValueError('divergence="w1" interpolates expert actions, which state-only demos do not have')
+        if self.state_only and self.value_term == "expert":
+            # -E_E[E_pi Q(s, .) - gamma V(s')] + E_E[V(s) - gamma V(s')] = E_E[V(s) - E_pi Q(s, .)]: the policy's
+            # entropy at the expert's states, whatever the policy does; only the agent's samples tell it apart.
+            raise ValueError(
+                "value_term='expert' with state-only demos (no 'acts') leaves nothing to imitate: with the policy's own "
+                "actions in the expert's states the expert term and the value term cancel but for the policy's entropy. "
+                "Use value_term='mixture' (the agent's transitions too), 'v0' or 'v0_expert'"
+            )
         if self.batch_size > len(data):
             warnings.warn(
                 f"batch_size={self.batch_size} is larger than the {len(data)} expert transitions: each batch repeats "

@@ -46,6 +46,16 @@ def test_state_only_offline_is_refused(cartpole_demos):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos.without_actions(), online=False)
 
 
+@pytest.mark.parametrize("env_id, demos_name", [("CartPole-v1", "cartpole_demos"), ("Pendulum-v1", "pendulum_demos")])
+def test_state_only_with_the_expert_value_term_is_refused(env_id, demos_name, request):
+    # Over the expert's states with the policy's actions, expert term + value term is the policy's entropy alone.
+    states = request.getfixturevalue(demos_name).without_actions()
+    with pytest.raises(ValueError, match=r"value_term='expert' with state-only demos .* leaves nothing to imitate"):
+        IQLearn("MlpPolicy", env_id, expert_data=states, value_term="expert")
+    for value_term in ("mixture", "v0", "v0_expert"):
+        assert IQLearn("MlpPolicy", env_id, expert_data=states, value_term=value_term).state_only
+
+
 def test_the_expert_term_takes_the_policys_actions(cartpole_demos):
     # With the expert's actions replaced by garbage, a state-only model's loss must not change: it never reads them.
     states = cartpole_demos.without_actions()
