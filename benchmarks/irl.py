@@ -96,11 +96,13 @@ def loop(seeds: list[int]) -> None:
     assert not np.any(np.asarray(demo.obs)[:, 2]), "the demo must not visit s2"
     for seed in seeds:
         for method in ("bc", "sqil", "iq"):
-            # --iq-set changes IQ-Learn's runs only: those rows carry the overrides, and the baselines run once
-            overrides = dict(IQ_OVERRIDES) if method == "iq" else {}
+            # --iq-set changes IQ-Learn's runs only, and the baselines run once. An IQ-Learn row's key holds its
+            # overrides (None: the defaults, as rows written before the field existed read)
             if method != "iq" and IQ_OVERRIDES:
                 continue
-            if done("loop", method=method, seed=seed, **({"iq_overrides": overrides} if overrides else {})):
+            overrides = dict(IQ_OVERRIDES) if method == "iq" else {}
+            key = {"iq_overrides": overrides or None} if method == "iq" else {}
+            if done("loop", method=method, seed=seed, **key):
                 continue
             th.manual_seed(seed)
             env = gym.wrappers.TimeLimit(LoopMDP(p=0.5), 100)
@@ -115,8 +117,7 @@ def loop(seeds: list[int]) -> None:
             probe = LoopMDP.OBSERVATIONS
             actions, _ = model.predict(probe, deterministic=True)
             record(dict(experiment="loop", method=method, seed=seed, mean_return=float(mean), std_return=float(std),
-                        action_in_s2=int(actions[2]), demo_steps=len(demo),
-                        **({"iq_overrides": overrides} if overrides else {})))  # fmt: skip
+                        action_in_s2=int(actions[2]), demo_steps=len(demo), **key))  # fmt: skip
 
 
 # ------------------------------------------------------------------ tabular IQ-Learn against MaxEnt IRL
