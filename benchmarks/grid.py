@@ -20,6 +20,13 @@ Usage::
     python benchmarks/grid.py report                                # tables into docs/benchmarks.md, plots into docs/images/
 
 ``--set KEY=VALUE`` overrides an IQ-Learn argument and ``--variant NAME`` labels such runs in the tables.
+
+``--checkpoints DIR`` makes the long IQ-Learn and SQIL runs resumable within a run: each checkpoints itself every
+``--checkpoint-every`` steps into a folder of its own under ``DIR`` (with its evaluation curve and training time so
+far), and the same command after a kill goes on from the newest checkpoint instead of starting over; the folder is
+removed once the run's row is written. A resumed online run goes on from the checkpoint's networks, optimisers, replay
+buffer and random generators in a new episode (the env's state is not saved), so it is not step for step the run that
+was not stopped; its row lists the steps it resumed at (``resumed_at``).
 """
 
 from __future__ import annotations
@@ -29,10 +36,13 @@ import ast
 import contextlib
 import dataclasses
 import fcntl
+import hashlib
 import json
 import os
+import re
+import shutil
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
@@ -49,6 +59,7 @@ from stable_baselines3.common.utils import LinearSchedule
 from tqdm.auto import tqdm
 
 from sb3_iq import SQIL, ExpertData, IQLearn, expert_data_path
+from sb3_iq.common.checkpoint import ResumableCheckpointCallback, latest_checkpoint, load_checkpoint
 from sb3_iq.common.selection import DemoLikelihoodCallback
 from sb3_iq.paths import hyperparams_path
 
@@ -67,6 +78,8 @@ DEMO_KEYS = ("expert_data", "n_expert_trajectories", "expert_subsample", "expert
 FINAL_EPISODES, CURVE_EPISODES = 50, 10
 #: With --holdout, this share of a run's demo transitions is kept out of training to choose a checkpoint on.
 HOLDOUT_FRACTION = 0.2
+#: With --checkpoints, steps between a run's checkpoints (env steps online, gradient steps offline).
+CHECKPOINT_EVERY = 25_000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -287,6 +300,62 @@ class CurveCallback(BaseCallback):
         return True
 
 
+@dataclasses.dataclass
+class Checkpointing:
+    """A run that checkpoints itself into ``folder`` every ``every`` steps and goes on from there when run again."""
+
+    folder: Path
+    every: int
+    #: the steps the run went on from, one per resume
+    resumed_at: list[int] = dataclasses.field(default_factory=list)
+    #: training seconds of the run's earlier, interrupted processes
+    seconds_before: float = 0.0
+
+
+def run_folder(root: Path, cell: Cell, method: str, variant: str, seed: int, quick: bool) -> Path:
+    """The folder of one run's checkpoints under ``root``: a readable name and a digest of the run's key."""
+    key = run_key({**dataclasses.asdict(cell), "method": method, "variant": variant, "seed": seed, "quick": quick})
+    digest = hashlib.sha1(json.dumps(key, default=str).encode()).hexdigest()[:12]
+    name = re.sub(r"[^\w.=+-]", "_", f"{cell.demos}_{cell.n_demos}_{method}_{variant}_seed{seed}")
+    return root / f"{name}_{digest}"
+
+
+def learn_resumably(
+    make_model: Callable[[], IQLearn],
+    algo: type[IQLearn],
+    cell: Cell,
+    seed: int,
+    budget: int,
+    curve: Curve,
+    callbacks: list[BaseCallback],
+    checkpointing: Checkpointing,
+) -> IQLearn:
+    """Train to ``budget`` with checkpoints, going on from the newest one in ``checkpointing.folder`` if there is one."""
+    latest = latest_checkpoint(checkpointing.folder)
+    start = time.perf_counter()
+
+    def extra_state() -> dict[str, Any]:
+        elapsed = checkpointing.seconds_before + time.perf_counter() - start
+        return dict(curve=list(curve.points), resumed_at=list(checkpointing.resumed_at), seconds=elapsed)
+
+    saver = ResumableCheckpointCallback(checkpointing.every, checkpointing.folder, keep=1, extra_state=extra_state)
+    if latest is None:
+        model = make_model()
+        model.learn(budget, callback=[saver, *callbacks])
+        return model
+    # The env's state is not saved (MuJoCo and Box2D envs do not pickle theirs): online, go on in a new episode.
+    env = make_vec_env(cell.env_id, n_envs=1, seed=30_000 + seed) if cell.online else None
+    model = load_checkpoint(latest, algo_class=algo, env=env)
+    extra = model.checkpoint_extra_state  # type: ignore[attr-defined]
+    curve.points = [(int(step), float(value)) for step, value in extra["curve"]]
+    checkpointing.resumed_at = [*extra["resumed_at"], model.num_timesteps]
+    checkpointing.seconds_before = float(extra["seconds"])
+    start = time.perf_counter()
+    if budget > model.num_timesteps:
+        model.learn(budget - model.num_timesteps, callback=[saver, *callbacks], reset_num_timesteps=False)
+    return model
+
+
 def train(
     cell: Cell,
     method: str,
@@ -296,6 +365,7 @@ def train(
     curve: Curve,
     every: int,
     selection: DemoLikelihoodCallback | None = None,
+    checkpointing: Checkpointing | None = None,
 ) -> Any:
     """Train ``method`` on the cell's demos; return something with SB3's ``predict``."""
     demos = load_demos(cell, seed)
@@ -308,10 +378,16 @@ def train(
             kwargs = {key: value for key, value in kwargs.items() if key not in IQ_ONLY}
         else:
             kwargs["online"] = cell.online
-        model = algo("MlpPolicy", cell.env_id, expert_data=demos, seed=seed, **kwargs)
+
+        def make_model() -> IQLearn:
+            return algo("MlpPolicy", cell.env_id, expert_data=demos, seed=seed, **kwargs)
+
         callbacks: list[BaseCallback] = [CurveCallback(curve, every)]
         if selection is not None:
             callbacks.append(selection)
+        if checkpointing is not None:
+            return learn_resumably(make_model, algo, cell, seed, budget, curve, callbacks, checkpointing)
+        model = make_model()
         model.learn(budget, callback=callbacks)
         return model
     env = make_vec_env(cell.env_id, n_envs=1)
@@ -370,6 +446,8 @@ def run_one(
     quick: bool,
     holdout: bool = False,
     save_models: str | None = None,
+    checkpoints: str | None = None,
+    checkpoint_every: int = CHECKPOINT_EVERY,
 ) -> dict[str, Any]:
     th.set_num_threads(1)
     budget = budget_of(cell, quick)
@@ -383,9 +461,14 @@ def run_one(
         if method != "iq":
             raise ValueError("--holdout chooses IQ-Learn checkpoints: use it with --methods iq")
         selection = DemoLikelihoodCallback(load_demos(cell, seed).split(HOLDOUT_FRACTION, seed=seed)[1], every)
+    checkpointing = None
+    if checkpoints is not None and method in ("iq", "sqil"):
+        if holdout:
+            raise ValueError("--checkpoints does not resume --holdout's checkpoint choice: use one or the other")
+        checkpointing = Checkpointing(run_folder(Path(checkpoints), cell, method, variant, seed, quick), checkpoint_every)
     start = time.perf_counter()
-    model = train(cell, method, settings, seed, budget, curve, every, selection)
-    train_seconds = time.perf_counter() - start
+    model = train(cell, method, settings, seed, budget, curve, every, selection, checkpointing)
+    train_seconds = time.perf_counter() - start + (checkpointing.seconds_before if checkpointing else 0.0)
     if save_models is not None and hasattr(model, "save"):
         model.save(Path(save_models) / f"{cell.demos}_{cell.n_demos}_{method}_{variant}_seed{seed}.zip")
     if not curve.points or curve.points[-1][0] != budget:
@@ -441,6 +524,7 @@ def run_one(
         normalised_best=normalised(float(best)),
         demo_transitions=len(load_demos(cell, seed)),
         train_seconds=round(train_seconds, 1),
+        resumed_at=checkpointing.resumed_at if checkpointing else [],
         **provenance(),
     )
 
@@ -509,17 +593,27 @@ def command_run(args: argparse.Namespace) -> None:
     print(f"{args.suite}: {len(todo)} runs to do ({len(done)} rows already in {results.name})")
     with ProcessPoolExecutor(max_workers=args.jobs) as pool, tqdm(total=len(todo), desc=args.suite, unit="run") as bar:
         futures = {
-            pool.submit(run_one, cell, method, variant, overrides, seed, args.quick, args.holdout, args.save_models): (
+            pool.submit(
+                run_one,
                 cell,
                 method,
+                variant,
+                overrides,
                 seed,
-            )
+                args.quick,
+                args.holdout,
+                args.save_models,
+                args.checkpoints,
+                args.checkpoint_every,
+            ): (cell, method, seed)
             for cell, method, seed in todo
         }
         for future in as_completed(futures):
             cell, method, seed = futures[future]
             row = future.result()
             append_result(results, row)
+            if args.checkpoints is not None:  # the row is written: the run's checkpoints are not needed any more
+                shutil.rmtree(run_folder(Path(args.checkpoints), cell, method, variant, seed, args.quick), ignore_errors=True)
             bar.update(1)
             tqdm.write(
                 f"{cell.env_id} {cell.split} {cell.n_demos} demos {method}/{variant} seed {seed}: "
@@ -568,12 +662,23 @@ def main() -> None:
     run.add_argument("--quick", action="store_true", help="tiny budgets and evaluations (a smoke test of the grid)")
     run.add_argument("--results", default=str(RESULTS), help="the results file")
     run.add_argument("--save-models", default=None, metavar="DIR", help="also save each run's final model in DIR")
+    run.add_argument(
+        "--checkpoints",
+        default=None,
+        metavar="DIR",
+        help="checkpoint IQ-Learn and SQIL runs in DIR and go on from there when run again (not with --holdout)",
+    )
+    run.add_argument(
+        "--checkpoint-every", type=int, default=CHECKPOINT_EVERY, metavar="STEPS", help="steps between checkpoints"
+    )
     report = commands.add_parser("report", help="tables and plots from the results file")
     report.add_argument("--results", default=str(RESULTS))
     report.add_argument("--images", default=str(REPO / "docs" / "images"))
     report.add_argument("--doc", default=str(REPO / "docs" / "benchmarks.md"), help="the page whose marked block is rewritten")
     report.add_argument("--include-quick", action="store_true", help="report --quick runs too (the test's smoke check)")
     args = parser.parse_args()
+    if args.command == "run" and args.checkpoints is not None and args.holdout:
+        parser.error("--checkpoints and --holdout cannot be combined: the held-out checkpoint choice is not resumed")
     if args.command == "list":
         command_list(args)
     elif args.command == "run":

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
 REPO = Path(__file__).resolve().parents[1]
@@ -134,3 +135,34 @@ def test_zero_action_return_is_the_return_of_never_acting():
 
     assert zero_action_return("MountainCarContinuous-v0", 2, seed=0) == 0.0
     assert zero_action_return("Pendulum-v1", 2, seed=0) < 0.0
+
+
+def test_a_checkpointed_run_goes_on_from_its_checkpoint_with_its_curve(tmp_path, monkeypatch):
+    # An interrupted run is stood in for by the same run with a shorter budget: it leaves its checkpoint at step 100
+    # (with the curve up to there); the run with the whole budget goes on from it instead of starting over.
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import grid as grid_module
+
+    cell = next(cell for cell in grid_module.SUITES["online-report"][0] if cell.env_id == "Pendulum-v1")
+    folder = grid_module.run_folder(tmp_path, cell, "iq", "default", 0, True)
+    monkeypatch.setattr(grid_module, "budget_of", lambda cell, quick: 150)
+    stopped = grid_module.run_one(cell, "iq", "default", {}, 0, True, checkpoints=str(tmp_path), checkpoint_every=100)
+    assert stopped["resumed_at"] == [] and [step for step, _ in stopped["curve"]] == [75, 150]
+    assert (folder / "rl_model_100_steps.zip").is_file()
+    monkeypatch.setattr(grid_module, "budget_of", lambda cell, quick: 300)
+    resumed = grid_module.run_one(cell, "iq", "default", {}, 0, True, checkpoints=str(tmp_path), checkpoint_every=100)
+    assert resumed["resumed_at"] == [100]
+    # the point taken before the checkpoint is kept, not re-run; the rest are the resumed run's own
+    assert resumed["curve"][0] == stopped["curve"][0]
+    assert [step for step, _ in resumed["curve"]] == [75, 150, 300]
+    with pytest.raises(ValueError, match="--checkpoints does not resume --holdout"):
+        grid_module.run_one(cell, "iq", "default", {}, 0, True, holdout=True, checkpoints=str(tmp_path))
+
+
+def test_the_grid_removes_a_run_s_checkpoints_once_its_row_is_written(tmp_path):
+    results, checkpoints = tmp_path / "grid.jsonl", tmp_path / "checkpoints"
+    grid("run", "online-report", "--quick", "--env", "Pendulum-v1", "--methods", "iq", "--seeds", "0",
+         "--results", str(results), "--checkpoints", str(checkpoints), "--checkpoint-every", "100")  # fmt: skip
+    (row,) = [json.loads(line) for line in results.read_text().splitlines()]
+    assert row["resumed_at"] == [] and row["curve"][-1][0] == row["budget_run"]
+    assert checkpoints.is_dir() and not any(checkpoints.iterdir())

@@ -10,7 +10,9 @@ and holds, for step N:
 - ``<prefix>_<N>_steps.zip``: the model, optimisers and counters (written last: a checkpoint with its zip is complete);
 - ``<prefix>_replay_buffer_<N>_steps.pkl``: the agent's replay buffer (online);
 - ``<prefix>_state_<N>_steps.pkl``: the random generators (Python, NumPy, torch, the action space), the total budget,
-  the demonstrations given to the model, ``VecNormalize`` and, when its state survives pickling, the training env.
+  the demonstrations given to the model, ``VecNormalize``, when its state survives pickling the training env, and
+  whatever ``extra_state()`` returns (the state of your own callbacks: an evaluation history, a timer), given back on
+  load as ``model.checkpoint_extra_state``.
 
 Every file is written atomically (:func:`sb3_iq.common.files.atomic_write`), so a kill leaves the previous checkpoint
 whole. Resuming from one reaches, on CPU with the same seed, the same parameters as the run that was not interrupted,
@@ -89,9 +91,19 @@ class ResumableCheckpointCallback(BaseCallback):
     :param name_prefix: file name prefix (RL Zoo's checkpoints are named ``rl_model_<N>_steps.zip`` too)
     :param keep: how many checkpoints to keep (>= 1)
     :param verbose: 1 prints a line per checkpoint
+    :param extra_state: called at each checkpoint; what it returns (anything that pickles) is saved with it and given
+        back by :func:`load_checkpoint` as ``model.checkpoint_extra_state``
     """
 
-    def __init__(self, save_freq: int, save_path: str | Path, name_prefix: str = "rl_model", keep: int = 2, verbose: int = 0):
+    def __init__(
+        self,
+        save_freq: int,
+        save_path: str | Path,
+        name_prefix: str = "rl_model",
+        keep: int = 2,
+        verbose: int = 0,
+        extra_state: Callable[[], Any] | None = None,
+    ):
         super().__init__(verbose)
         if save_freq < 1 or keep < 1:
             raise ValueError(f"save_freq and keep must be >= 1, got {save_freq} and {keep}")
@@ -99,6 +111,7 @@ class ResumableCheckpointCallback(BaseCallback):
         self.save_path = Path(save_path)
         self.name_prefix = name_prefix
         self.keep = keep
+        self.extra_state = extra_state
         self._last_saved_at = -1
 
     def _init_callback(self) -> None:
@@ -146,6 +159,7 @@ class ResumableCheckpointCallback(BaseCallback):
             # VecNormalize pickles its statistics without the env it wraps: the env below it is saved on its own
             vec_normalize=None if vec_normalize is None else cloudpickle.dumps(vec_normalize),
             env=None,
+            extra=None if self.extra_state is None else self.extra_state(),
         )
         below = vec_normalize.venv if vec_normalize is not None and env is vec_normalize else env
         if below is not None and unwrap_vec_normalize(below) is None and _envs_whose_state_pickles(below):
@@ -218,7 +232,8 @@ def load_checkpoint(
     :param device: where to load the model
     :param kwargs: passed to the algorithm's ``load`` (the demonstrations saved in the checkpoint are used unless
         ``expert_data=`` is given)
-    :return: the model, with its replay buffer, env, random generators and ``checkpoint_total_timesteps``
+    :return: the model, with its replay buffer, env, random generators, ``checkpoint_total_timesteps`` and
+        ``checkpoint_extra_state`` (what the callback's ``extra_state()`` returned, or None)
     """
     path = Path(path)
     if path.is_dir():
@@ -268,6 +283,7 @@ def load_checkpoint(
         model.load_replay_buffer(files["replay_buffer"])
     _set_rng_states(model, state["rng"])  # last: loading reseeds them
     model.checkpoint_total_timesteps = state["total_timesteps"]  # type: ignore[attr-defined]
+    model.checkpoint_extra_state = state.get("extra")  # type: ignore[attr-defined]
     return model
 
 

@@ -125,3 +125,20 @@ def test_divergence_stops_with_the_term_and_step_and_keeps_the_last_good_checkpo
     assert all(th.isfinite(p).all() for p in good.policy.parameters())
     obs = np.asarray(cartpole_demos.obs[:4])
     assert good.predict(obs, deterministic=True)[0].shape == (4,)
+
+
+def test_the_extra_state_of_a_checkpoint_comes_back_on_load(cartpole_demos, tmp_path):
+    model = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=False, batch_size=8, policy_kwargs=TINY)
+    history: list[int] = []
+
+    def note() -> dict[str, list[int]]:
+        history.append(model.num_timesteps)
+        return {"taken_at": list(history)}
+
+    model.learn(100, callback=ResumableCheckpointCallback(save_freq=50, save_path=tmp_path, extra_state=note))
+    assert history == [50, 100]
+    assert load_checkpoint(tmp_path).checkpoint_extra_state == {"taken_at": [50, 100]}
+    # a checkpoint taken without extra_state gives None
+    plain = tmp_path / "plain"
+    model.learn(50, callback=ResumableCheckpointCallback(save_freq=50, save_path=plain), reset_num_timesteps=False)
+    assert load_checkpoint(plain).checkpoint_extra_state is None
