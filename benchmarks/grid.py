@@ -152,8 +152,14 @@ STATE_ONLY = [
     for n in (1, 10)
 ]
 UNLISTED = [
-    Cell(env, env, n, 1, True, 50_000, "report", config="defaults")
-    for env in ("InvertedDoublePendulum-v5", "MountainCarContinuous-v0", "Reacher-v5")
+    Cell(env, env, n, 1, True, budget, "report", config="defaults")
+    for env, budget in (
+        ("InvertedDoublePendulum-v5", 50_000),
+        ("MountainCarContinuous-v0", 50_000),
+        ("Reacher-v5", 50_000),
+        # episodes of up to 1000 steps (the expert lands in about 350): twice the others' budget, set before any run
+        ("LunarLanderContinuous-v3", 100_000),
+    )
     for n in (1, 3)
 ]
 #: Online soft-Q with the library defaults on an env whose episodes end on failure: CartPole-v1 online is not an entry of

@@ -102,7 +102,9 @@ EXPERTS: dict[str, ExpertSpec] = {
     ),
     # Continuous-control envs that hyperparams/iq.yml does not list: the library defaults are checked on them.
     "InvertedDoublePendulum-v5": ExpertSpec(**{**MUJOCO, "save_freq": 25_000}),  # type: ignore[arg-type]
-    "LunarLanderContinuous-v3": ExpertSpec(algo="sac", n_episodes=50, save_freq=50_000),
+    # PPO (rl_zoo3 ppo.yml: 1M steps over 16 envs) rather than SAC (5e5 steps with 400 x 300 networks): a fraction of
+    # the CPU time on this machine.
+    "LunarLanderContinuous-v3": ExpertSpec(algo="ppo", n_episodes=50),
     "MountainCarContinuous-v0": ExpertSpec(algo="sac", n_episodes=50),
     "Reacher-v5": ExpertSpec(algo="sac", n_episodes=50, conf_file="hyperparams/experts/sac.yml"),
     # A continuous env with terminations (the pole falls) for choosing the SAC-style variant's defaults: the library
@@ -283,9 +285,11 @@ Notes:
   checkpoint (3361 over 10 deterministic evaluation episodes there; its run was stopped then to free the CPU), kept in
   `training/Hopper-v5_sac-s1_200000_steps.zip`. The specs of second HalfCheetah and Walker2d experts are in the script,
   but they were not trained: the CPU went to the benchmarks.
-- `InvertedDoublePendulum-v5`, `MountainCarContinuous-v0` and `Reacher-v5` are envs that `hyperparams/iq.yml` does
-  not list, for checking the library's defaults where no setting was chosen. Reacher's episodes are 50 steps long,
-  so one demo is 50 transitions.
+- `InvertedDoublePendulum-v5`, `MountainCarContinuous-v0`, `Reacher-v5` and `LunarLanderContinuous-v3` are envs
+  that `hyperparams/iq.yml` does not list, for checking the library's defaults where no setting was chosen. Reacher's
+  episodes are 50 steps long, so one demo is 50 transitions. The LunarLanderContinuous expert is PPO (1M steps over 16
+  envs in about 8 minutes here) rather than SAC (5e5 steps with 400 x 300 networks, hours on this CPU); its
+  deterministic episodes land in 356 steps on average.
 - `InvertedPendulum-v5` (SAC, 20k steps, 1000 on every recorded episode) is where the continuous variant's library
   defaults are chosen: an env whose episodes end when the pole falls. Being tuned on, it is not one of the envs the
   defaults are checked on.
