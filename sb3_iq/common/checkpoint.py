@@ -116,8 +116,9 @@ class ResumableCheckpointCallback(BaseCallback):
 
     def _init_callback(self) -> None:
         self.save_path.mkdir(parents=True, exist_ok=True)
-        # A resumed run does not save again the checkpoint it started from.
-        self._last_saved_at = self.num_timesteps
+        # A resumed run does not save again the checkpoint it started from. (The callback's own num_timesteps is
+        # still 0 here: SB3 sets it from the model only when training starts.)
+        self._last_saved_at = self.model.num_timesteps
 
     def _due(self) -> bool:
         return self.num_timesteps // self.save_freq > self._last_saved_at // self.save_freq

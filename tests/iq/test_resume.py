@@ -142,3 +142,15 @@ def test_the_extra_state_of_a_checkpoint_comes_back_on_load(cartpole_demos, tmp_
     plain = tmp_path / "plain"
     model.learn(50, callback=ResumableCheckpointCallback(save_freq=50, save_path=plain), reset_num_timesteps=False)
     assert load_checkpoint(plain).checkpoint_extra_state is None
+
+
+def test_a_resumed_run_does_not_save_again_the_checkpoint_it_started_from(cartpole_demos, tmp_path):
+    model = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=False, batch_size=8, policy_kwargs=TINY)
+    model.learn(100, callback=ResumableCheckpointCallback(save_freq=50, save_path=tmp_path))
+    resumed = load_checkpoint(tmp_path)
+    saves: list[int] = []
+    callback = ResumableCheckpointCallback(50, tmp_path, extra_state=lambda: saves.append(resumed.num_timesteps))
+    resumed.learn(30, callback=callback, reset_num_timesteps=False)  # to step 130: no checkpoint is due
+    assert saves == [] and [step for step, _ in complete_checkpoints(tmp_path)] == [50, 100]
+    resumed.learn(20, callback=callback, reset_num_timesteps=False)
+    assert saves == [150]
