@@ -59,7 +59,7 @@ from stable_baselines3.common.utils import LinearSchedule
 from tqdm.auto import tqdm
 
 from sb3_iq import SQIL, ExpertData, IQLearn, expert_data_path
-from sb3_iq.common.checkpoint import ResumableCheckpointCallback, latest_checkpoint, load_checkpoint
+from sb3_iq.common.checkpoint import learn_with_checkpoints
 from sb3_iq.common.selection import DemoLikelihoodCallback
 from sb3_iq.paths import hyperparams_path
 
@@ -337,28 +337,35 @@ def learn_resumably(
     checkpointing: Checkpointing,
 ) -> IQLearn:
     """Train to ``budget`` with checkpoints, going on from the newest one in ``checkpointing.folder`` if there is one."""
-    latest = latest_checkpoint(checkpointing.folder)
     start = time.perf_counter()
 
     def extra_state() -> dict[str, Any]:
         elapsed = checkpointing.seconds_before + time.perf_counter() - start
         return dict(curve=list(curve.points), resumed_at=list(checkpointing.resumed_at), seconds=elapsed)
 
-    saver = ResumableCheckpointCallback(checkpointing.every, checkpointing.folder, keep=1, extra_state=extra_state)
-    if latest is None:
-        model = make_model()
-        model.learn(budget, callback=[saver, *callbacks])
-        return model
+    def on_resume(model: Any) -> None:
+        nonlocal start
+        extra = model.checkpoint_extra_state
+        curve.points = [(int(step), float(value)) for step, value in extra["curve"]]
+        checkpointing.resumed_at = [*extra["resumed_at"], model.num_timesteps]
+        checkpointing.seconds_before = float(extra["seconds"])
+        start = time.perf_counter()
+
     # The env's state is not saved (MuJoCo and Box2D envs do not pickle theirs): online, go on in a new episode.
     env = make_vec_env(cell.env_id, n_envs=1, seed=30_000 + seed) if cell.online else None
-    model = load_checkpoint(latest, algo_class=algo, env=env)
-    extra = model.checkpoint_extra_state  # type: ignore[attr-defined]
-    curve.points = [(int(step), float(value)) for step, value in extra["curve"]]
-    checkpointing.resumed_at = [*extra["resumed_at"], model.num_timesteps]
-    checkpointing.seconds_before = float(extra["seconds"])
-    start = time.perf_counter()
-    if budget > model.num_timesteps:
-        model.learn(budget - model.num_timesteps, callback=[saver, *callbacks], reset_num_timesteps=False)
+    model = learn_with_checkpoints(
+        make_model,
+        budget,
+        checkpointing.folder,
+        checkpointing.every,
+        callback=callbacks,
+        keep=1,
+        env=env,
+        algo_class=algo,
+        extra_state=extra_state,
+        on_resume=on_resume,
+    )
+    assert isinstance(model, IQLearn)
     return model
 
 

@@ -297,6 +297,8 @@ def learn_with_checkpoints(
     keep: int = 2,
     env: VecEnv | None = None,
     algo_class: type[BaseAlgorithm] | None = None,
+    extra_state: Callable[[], Any] | None = None,
+    on_resume: Callable[[BaseAlgorithm], None] | None = None,
     **learn_kwargs: Any,
 ) -> BaseAlgorithm:
     """Train to ``total_timesteps``, checkpointing every ``save_freq`` steps; run it again after a kill and it goes on.
@@ -312,10 +314,13 @@ def learn_with_checkpoints(
     :param keep: how many checkpoints to keep
     :param env: passed to :func:`load_checkpoint` (only for envs whose state does not pickle)
     :param algo_class: passed to :func:`load_checkpoint` (default: :class:`sb3_iq.IQLearn`)
+    :param extra_state: saved with each checkpoint (see :class:`ResumableCheckpointCallback`)
+    :param on_resume: called with the model loaded from a checkpoint, before it trains on (to restore the state of
+        your own callbacks from ``model.checkpoint_extra_state``)
     :param learn_kwargs: more arguments of ``learn`` (``log_interval``, ``tb_log_name``, ``progress_bar``)
     :return: the trained model
     """
-    checkpoints = ResumableCheckpointCallback(save_freq, save_path, keep=keep)
+    checkpoints = ResumableCheckpointCallback(save_freq, save_path, keep=keep, extra_state=extra_state)
     latest = latest_checkpoint(save_path)
     callbacks: list[BaseCallback] = [checkpoints]
     if callback is not None:
@@ -324,6 +329,8 @@ def learn_with_checkpoints(
         model = make_model()
         return model.learn(total_timesteps, callback=callbacks, **learn_kwargs)
     model = load_checkpoint(latest, algo_class=algo_class, env=env)
+    if on_resume is not None:
+        on_resume(model)
     remaining = total_timesteps - model.num_timesteps
     if remaining <= 0:
         return model
