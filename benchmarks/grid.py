@@ -326,6 +326,11 @@ def run_folder(root: Path, cell: Cell, method: str, variant: str, seed: int, qui
     return root / f"{name}_{digest}"
 
 
+def resumed_env_seed(seed: int, resumes: int) -> int:
+    """The seed of the env a run goes on in after its ``resumes``-th resume (apart from its training and evaluation envs)."""
+    return 30_000 + seed + 1_000 * (resumes - 1)
+
+
 def learn_resumably(
     make_model: Callable[[], IQLearn],
     algo: type[IQLearn],
@@ -350,9 +355,12 @@ def learn_resumably(
         checkpointing.resumed_at = [*extra["resumed_at"], model.num_timesteps]
         checkpointing.seconds_before = float(extra["seconds"])
         start = time.perf_counter()
+        if env is not None:
+            # a run resumed twice must not replay its first resume's episodes
+            env.seed(resumed_env_seed(seed, len(checkpointing.resumed_at)))
 
     # The env's state is not saved (MuJoCo and Box2D envs do not pickle theirs): online, go on in a new episode.
-    env = make_vec_env(cell.env_id, n_envs=1, seed=30_000 + seed) if cell.online else None
+    env = make_vec_env(cell.env_id, n_envs=1, seed=resumed_env_seed(seed, 1)) if cell.online else None
     model = learn_with_checkpoints(
         make_model,
         budget,

@@ -159,6 +159,25 @@ def test_a_checkpointed_run_goes_on_from_its_checkpoint_with_its_curve(tmp_path,
         grid_module.run_one(cell, "iq", "default", {}, 0, True, holdout=True, checkpoints=str(tmp_path))
 
 
+def test_a_run_resumed_twice_goes_on_in_envs_of_different_seeds(tmp_path, monkeypatch):
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import grid as grid_module
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    seeds: list[int | None] = []
+    seed_of_dummy_vec_env = DummyVecEnv.seed
+    monkeypatch.setattr(DummyVecEnv, "seed", lambda env, seed=None: (seeds.append(seed), seed_of_dummy_vec_env(env, seed))[1])
+    cell = next(cell for cell in grid_module.SUITES["online-report"][0] if cell.env_id == "Pendulum-v1")
+    for budget in (150, 250, 350):  # stopped after its checkpoint at 100, then at 200, then run to the end
+        monkeypatch.setattr(grid_module, "budget_of", lambda cell, quick, budget=budget: budget)
+        row = grid_module.run_one(cell, "iq", "default", {}, 0, True, checkpoints=str(tmp_path), checkpoint_every=100)
+    assert row["resumed_at"] == [100, 200]
+    resumed_seeds = [seed for seed in seeds if seed is not None and seed >= 30_000]
+    # the env of each resume is seeded apart from the other resume's (the first resume's seed is also the fresh run's)
+    assert resumed_seeds[-1] == grid_module.resumed_env_seed(0, 2) != grid_module.resumed_env_seed(0, 1)
+    assert grid_module.resumed_env_seed(0, 1) in resumed_seeds
+
+
 def test_the_grid_removes_a_run_s_checkpoints_once_its_row_is_written(tmp_path):
     results, checkpoints = tmp_path / "grid.jsonl", tmp_path / "checkpoints"
     grid("run", "online-report", "--quick", "--env", "Pendulum-v1", "--methods", "iq", "--seeds", "0",
