@@ -3,8 +3,8 @@
 For a model (a saved zip, or a checkpoint of ``grid.py run --checkpoints``) and the demo file it learned from, prints
 the mean implicit reward per step (Eq. 11, ``model.recover_reward``) on the run's own demos (drawn as the grid draws
 them: ``n`` whole trajectories chosen by ``seed``), on the file's other demos, and on the agent's latest transitions
-when a replay buffer is given; how closely the greedy policy reproduces the demo actions on each; and a few episodes
-of the greedy policy. A reward that is high on the run's demos only marks those trajectories, not the task::
+when a replay buffer is given; how closely the greedy policy reproduces the actions of the run's demos; and a few
+episodes of the greedy policy. A reward that is high on the run's demos only marks those trajectories, not the task::
 
     python benchmarks/demo_rewards.py MODEL.zip --demos LunarLanderContinuous-v3 --n 1 --seed 0 \\
         [--replay-buffer rl_model_replay_buffer_75000_steps.pkl] [--episodes 4]
@@ -13,12 +13,12 @@ of the greedy policy. A reward that is high on the run's demos only marks those 
 from __future__ import annotations
 
 import argparse
-import pickle
 
 import gymnasium as gym
 import numpy as np
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common.save_util import load_from_pkl
 
 from sb3_iq import IQLearn, expert_data_path
 from sb3_iq.data import ExpertData
@@ -52,7 +52,7 @@ def main() -> None:
 
     model = IQLearn.load(args.model, device="cpu")
     every = ExpertData.load(expert_data_path(args.demos))
-    own = ExpertData.load(expert_data_path(args.demos), n_trajectories=args.n, seed=args.seed)
+    own = every.select_trajectories(args.n, seed=args.seed)  # as ExpertData.load(..., n_trajectories=n, seed=seed)
     # The run's trajectories, told apart in the whole file by their first observations
     own_starts = np.asarray(own.initial_obs)
     starts = np.asarray(every.initial_obs)
@@ -63,8 +63,7 @@ def main() -> None:
     print(reward_line(f"the file's {int((~is_own).sum())} other demos", model, every.obs[others], every.acts[others],
                       every.next_obs[others], every.terminated[others]))  # fmt: skip
     if args.replay_buffer:
-        with open(args.replay_buffer, "rb") as file:
-            buffer = pickle.load(file)
+        buffer = load_from_pkl(args.replay_buffer)
         end = buffer.buffer_size if buffer.full else buffer.pos
         rows = slice(max(0, end - args.agent_transitions), end)
         obs, next_obs = buffer.observations[rows, 0], buffer.next_observations[rows, 0]
