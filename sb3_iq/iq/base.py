@@ -158,7 +158,13 @@ class IQLearn(OffPolicyAlgorithm):
     :param use_target_network: compute V(s') with a target network (without one, V(s') is part of the
         objective's gradient, as in Eq. 9)
     :param target_update_interval: update the target network every this many gradient steps
-    :param lambda_gp: weight of the gradient penalty of the W1 distance
+    :param gradient_penalty: a penalty on the gradient of Q with respect to its inputs (flat Box observations), at
+        random interpolates of expert and agent samples (offline: of an expert transition's s and s'):
+        ``"one_centered"``, WGAN-GP's ``lambda_gp E[(||grad Q|| - 1)^2]``, which W1 needs (Appendix B.1);
+        ``"zero_centered"``, ``lambda_gp E[||grad Q||^2]``, a smoothness regulariser for any distance against a
+        critic that marks the demonstrations themselves instead of what they do; or ``"none"``. None:
+        ``"one_centered"`` for W1, ``"none"`` otherwise
+    :param lambda_gp: weight of the gradient penalty
     :param terminal_value: V(s') after a termination: ``"zero"`` (Eq. 11 as written), ``"soft"``: the soft value of
         an absorbing state with reward 0 where every action is alike, ``alpha H_max / (1 - gamma)`` (with V = 0 the
         entropy bonus that every other state's soft value carries makes a termination look worse than going on, a bias
@@ -258,6 +264,7 @@ class IQLearn(OffPolicyAlgorithm):
         chi2_on_agent: bool | None = None,
         use_target_network: bool | None = None,
         target_update_interval: int | None = None,
+        gradient_penalty: str | None = None,
         lambda_gp: float = 10.0,
         terminal_value: str | None = None,
         target_clip: float | str | None = None,
@@ -331,6 +338,7 @@ class IQLearn(OffPolicyAlgorithm):
         self.target_update_interval = (
             target_update_interval if target_update_interval is not None else defaults["target_update_interval"]
         )
+        self.gradient_penalty = gradient_penalty if gradient_penalty is not None else _default_gradient_penalty(divergence)
         self.lambda_gp = lambda_gp
         self.terminal_value = terminal_value if terminal_value is not None else defaults.get("terminal_value", "zero")
         self.target_clip = _resolve_target_clip(target_clip, defaults.get("target_clip"), divergence)
@@ -365,6 +373,17 @@ class IQLearn(OffPolicyAlgorithm):
         if not isinstance(self.ent_coef, str) and float(self.ent_coef) <= 0:
             raise ValueError(f"ent_coef must be > 0, got {self.ent_coef}")
         _check_replay_buffer_class(self.replay_buffer_class)
+        if self.gradient_penalty not in losses.GRADIENT_PENALTIES:
+            raise ValueError(
+                f"gradient_penalty must be one of {losses.GRADIENT_PENALTIES} or None, got {self.gradient_penalty!r}"
+            )
+        if self.divergence == "w1" and self.gradient_penalty == "none":
+            raise ValueError(
+                'divergence="w1" needs a 1-Lipschitz Q, which its gradient penalty enforces: gradient_penalty="none" '
+                'leaves the objective unbounded; use "one_centered" (WGAN-GP, the default for w1) or "zero_centered"'
+            )
+        if isinstance(self.lambda_gp, bool) or not float(self.lambda_gp) >= 0:
+            raise ValueError(f"lambda_gp must be a number >= 0, got {self.lambda_gp!r}")
         if self.terminal_value not in ("zero", "learned", "soft"):
             raise ValueError(f"terminal_value must be 'zero', 'learned' or 'soft', got {self.terminal_value!r}")
         if self.terminal_value == "soft" and self.gamma >= 1:
@@ -424,10 +443,13 @@ class IQLearn(OffPolicyAlgorithm):
         return kwargs
 
     def _setup_model(self) -> None:
-        if self.divergence == "w1" and (
+        if self._gradient_penalty_form() != "none" and (
             not isinstance(self.observation_space, spaces.Box) or is_image_space(self.observation_space)
         ):
-            raise ValueError('divergence="w1" needs flat Box observations for its gradient penalty')
+            raise ValueError(
+                f"gradient_penalty={self._gradient_penalty_form()!r} (divergence={self.divergence!r}) needs flat Box "
+                f"observations, got {self.observation_space}"
+            )
         # A copy: SB3 keeps the dict the user passed, which must not change under them.
         self.policy_kwargs = {**self.policy_kwargs, **self._common_policy_kwargs(), **self._variant_policy_kwargs()}
         # The agent's replay buffer is allocated when online training starts, not here: a model loaded
@@ -516,8 +538,11 @@ class IQLearn(OffPolicyAlgorithm):
                 "the demonstrations hold states alone (no 'acts'): state-only imitation (Eq. 16) needs the agent's own "
                 "transitions and is online only; pass online=True, or demos with actions"
             )
-        if self.state_only and self.divergence == "w1":
-            raise ValueError('divergence="w1" interpolates expert actions, which state-only demos do not have')
+        if self.state_only and self._gradient_penalty_form() != "none":
+            raise ValueError(
+                f"gradient_penalty={self._gradient_penalty_form()!r} (divergence={self.divergence!r}) interpolates expert "
+                "actions, which state-only demos do not have"
+            )
         if self.state_only and self.value_term == "expert":
             # -E_E[E_pi Q(s, .) - gamma V(s')] + E_E[V(s) - gamma V(s')] = E_E[V(s) - E_pi Q(s, .)]: the policy's
             # entropy at the expert's states, whatever the policy does; only the agent's samples tell it apart.
@@ -773,8 +798,12 @@ class IQLearn(OffPolicyAlgorithm):
             terms["terminal_value"] = terminal_value.detach().reshape(())
         return terms
 
+    def _gradient_penalty_form(self) -> str:
+        """The gradient penalty in use (models saved before ``gradient_penalty`` existed had one for W1 alone)."""
+        return getattr(self, "gradient_penalty", None) or _default_gradient_penalty(self.divergence)
+
     def _gradient_penalty(self, batch: _Batch, q_of_inputs: Any) -> th.Tensor:
-        """W1: gradient penalty at random interpolates of expert and agent inputs (Appendix B.1).
+        """The gradient penalty at random interpolates of expert and agent inputs (Appendix B.1 for W1).
 
         ``q_of_inputs(obs, actions)`` returns Q at the given (flat) inputs, ``(B,)`` or ``(n_critics, B)``. Online
         the two ends are expert and agent samples; offline (no agent samples) they are an expert transition's s
@@ -803,7 +832,10 @@ class IQLearn(OffPolicyAlgorithm):
             grads = th.autograd.grad(q_one.sum(), inputs, create_graph=True, retain_graph=True)
             # (B, obs_dim [+ act_dim]) gradient of this Q with respect to its inputs
             flat = th.cat([g.flatten(1) for g in grads], dim=1)
-            penalties.append(losses.gradient_penalty(flat, self.lambda_gp))
+            if self._gradient_penalty_form() == "zero_centered":
+                penalties.append(losses.zero_centered_gradient_penalty(flat, self.lambda_gp))
+            else:
+                penalties.append(losses.gradient_penalty(flat, self.lambda_gp))
         return th.stack(penalties)
 
     def _record_terms(self, terms: dict[str, th.Tensor], gradient_step: int) -> None:
@@ -989,6 +1021,11 @@ def _check_batch_size(batch_size: Any) -> None:
         return
     if isinstance(batch_size, bool) or not isinstance(batch_size, int | np.integer) or batch_size <= 0:
         raise ValueError(f"batch_size must be an int > 0 (per source), got {batch_size!r}")
+
+
+def _default_gradient_penalty(divergence: str) -> str:
+    """W1 needs its Lipschitz penalty (WGAN-GP's, one-centred); the other distances need none."""
+    return "one_centered" if divergence == "w1" else "none"
 
 
 def _resolve_target_clip(target_clip: float | str | None, default: float | str | None, divergence: str) -> float | str | None:

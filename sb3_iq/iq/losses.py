@@ -251,6 +251,25 @@ def gradient_penalty(gradients: th.Tensor, lambda_gp: float = 10.0) -> th.Tensor
     return lambda_gp * ((gradients.norm(2, dim=1) - 1.0) ** 2).mean()
 
 
+def zero_centered_gradient_penalty(gradients: th.Tensor, lambda_gp: float = 10.0) -> th.Tensor:
+    """Zero-centred gradient penalty ``lambda * E[||grad||_2^2]`` (Thanh-Tung et al., ICLR 2019).
+
+    At interpolates of expert and agent inputs it pushes the critic towards a function that changes slowly between the
+    two samples, rather than one that singles the demonstrations out with a sharp peak (a critic that overfits a small
+    demo set): the generalisation argument of that paper for a GAN's discriminator, here for the Q-function that
+    stands for the reward.
+
+    :param gradients: (batch, n_inputs) gradients of Q at interpolates of expert and agent inputs
+    :param lambda_gp: penalty weight
+    :return: scalar
+    """
+    return lambda_gp * (gradients**2).sum(dim=1).mean()
+
+
+#: The forms of the critic's gradient penalty (:func:`gradient_penalty`, :func:`zero_centered_gradient_penalty`).
+GRADIENT_PENALTIES: tuple[str, ...] = ("none", "one_centered", "zero_centered")
+
+
 #: The divergences whose regularised objective bounds the implicit reward (:func:`reward_bound`).
 REWARD_BOUNDED_DIVERGENCES = ("chi2", "tv")
 

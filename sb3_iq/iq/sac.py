@@ -152,9 +152,9 @@ class IQLearnSAC(IQLearn):
             terms = {name: th.stack([t[name] for t in per_critic]).mean() for name in per_critic[0]}
             critic_loss = th.stack([t["loss"] for t in per_critic]).sum()
             assert isinstance(critic_loss, th.Tensor)
-            if self.divergence == "w1":
-                # Each critic is its own Q-function and must be 1-Lipschitz on its own: one penalty per critic,
-                # summed like their objectives (a penalty on Q1 + Q2 would constrain only the sum).
+            if self._gradient_penalty_form() != "none":
+                # Each critic is its own Q-function and is penalised on its own (for W1: 1-Lipschitz on its own): one
+                # penalty per critic, summed like their objectives (a penalty on Q1 + Q2 would constrain only the sum).
                 penalties = self._gradient_penalty(batch, self._critic_q)  # (n_critics,)
                 terms["gp_loss"] = penalties.mean()
                 critic_loss = critic_loss + penalties.sum()

@@ -113,7 +113,7 @@ class IQLearnSoftQ(IQLearn):
                 q_sa, values, next_values, batch, initial_values, terminal_value, terminal_value_target
             )
             loss = terms["loss"]
-            if self.divergence == "w1":
+            if self._gradient_penalty_form() != "none":
                 terms["gp_loss"] = self._gradient_penalty(
                     batch, lambda obs, act: self.policy.q_values(obs).gather(1, act.long()).flatten()
                 ).sum()

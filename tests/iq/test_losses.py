@@ -136,6 +136,15 @@ def test_gradient_penalty():
     assert losses.gradient_penalty(grads, 10.0).item() == pytest.approx(20.0)
 
 
+def test_zero_centered_gradient_penalty():
+    # squared norms 1 and 9 -> mean 5, times lambda 10; zero gradients cost nothing (the one-centred form charges 10)
+    grads = th.tensor([[1.0, 0.0], [0.0, 3.0]], dtype=th.float64)
+    assert losses.zero_centered_gradient_penalty(grads, 10.0).item() == pytest.approx(50.0)
+    flat = th.zeros(3, 2, dtype=th.float64)
+    assert losses.zero_centered_gradient_penalty(flat, 10.0).item() == 0.0
+    assert losses.gradient_penalty(flat, 10.0).item() == pytest.approx(10.0)
+
+
 def test_tv_bound_and_squash():
     bound = losses.tv_q_bound(gamma=0.9, max_entropy=math.log(2), temperature=1.0)
     assert bound == pytest.approx((0.5 + math.log(2)) / 0.1)

@@ -61,6 +61,8 @@ def test_learns_runs_and_predicts(discrete, kind, online):
     [
         dict(divergence="tv"),
         dict(divergence="w1"),
+        dict(gradient_penalty="zero_centered"),
+        dict(divergence="w1", gradient_penalty="zero_centered"),
         dict(divergence="hellinger"),
         dict(divergence="js"),
         dict(divergence="kl"),
@@ -99,7 +101,7 @@ def test_objective_options(options, discrete, cartpole_demos, pendulum_demos):
     for key in ("train/expert_loss", "train/value_loss", "train/q_expert", "train/q_agent", "train/reward_expert"):
         assert key in logged
     assert ("train/chi2_loss" in logged) == (model.divergence == "chi2")
-    assert ("train/gp_loss" in logged) == (model.divergence == "w1")
+    assert ("train/gp_loss" in logged) == (model.gradient_penalty != "none")
     assert ("train/ent_coef_loss" in logged) == isinstance(model.ent_coef, str)
 
 
@@ -343,3 +345,47 @@ def test_w1_penalises_each_critic_on_its_own(discrete, cartpole_demos, pendulum_
             norms = th.cat(grads, dim=1).norm(2, dim=1)
             expected = model.lambda_gp * ((norms - 1.0) ** 2).mean()
             assert penalties[i].item() == pytest.approx(expected.item(), rel=1e-5)
+
+
+@pytest.mark.parametrize("online", [True, False], ids=["online", "offline"])
+def test_zero_centered_penalty_is_the_squared_input_gradient_at_the_interpolates(online, pendulum_demos):
+    model = IQLearn(
+        "MlpPolicy",
+        "Pendulum-v1",
+        expert_data=pendulum_demos,
+        online=online,
+        gradient_penalty="zero_centered",
+        lambda_gp=3.0,
+        batch_size=8,
+        learning_starts=10,
+        policy_kwargs=dict(net_arch=[16, 16]),
+        seed=0,
+    )
+    model.learn(20)
+    batch = model._sample_batch(8)
+    th.manual_seed(0)
+    penalty = model._gradient_penalty(batch, model._critic_q)
+    th.manual_seed(0)
+    n = batch.n_expert
+    eps = th.rand(n, 1)
+    # online: expert against agent samples; offline: an expert transition's s against its s'
+    other_obs = batch.observations[n:] if online else batch.next_observations[:n]
+    other_act = batch.actions[n:] if online else batch.actions[:n]
+    obs_hat = (eps * batch.observations[:n] + (1 - eps) * other_obs).requires_grad_(True)
+    act_hat = (eps * batch.actions[:n] + (1 - eps) * other_act).requires_grad_(True)
+    q_one = model.critic.q_networks[0](th.cat([obs_hat, act_hat], dim=1)).flatten()
+    grads = th.cat(th.autograd.grad(q_one.sum(), [obs_hat, act_hat]), dim=1)  # (B, obs_dim + act_dim)
+    expected = 3.0 * (grads**2).sum(dim=1).mean()
+    assert penalty.shape == (1,)
+    assert penalty.item() == pytest.approx(expected.item(), rel=1e-5)
+
+
+def test_gradient_penalty_arguments_are_checked(cartpole_demos):
+    with pytest.raises(ValueError, match=r"gradient_penalty must be one of .* got 'l2'"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, gradient_penalty="l2")
+    with pytest.raises(ValueError, match=r'divergence="w1" needs a 1-Lipschitz Q'):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, divergence="w1", gradient_penalty="none")
+    with pytest.raises(ValueError, match=r"lambda_gp must be a number >= 0, got -1"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, lambda_gp=-1)
+    assert IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos).gradient_penalty == "none"
+    assert IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, divergence="w1").gradient_penalty == "one_centered"

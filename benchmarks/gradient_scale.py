@@ -1,0 +1,67 @@
+"""How steep Q is between the expert's and the agent's samples: E||grad Q||^2 at their interpolates, every 2000 steps.
+
+Trains IQ-Learn with the library defaults on a cell of ``grid.py`` (one seed) with the zero-centred gradient penalty at a
+weight too small to act (``--lambda-gp``, 1e-6), and prints the logged penalty divided by that weight beside the IQ
+loss, to choose the weight of the penalty before runs that use it::
+
+    python benchmarks/gradient_scale.py --suite online-continuous-tune --steps 12000 --seed 0
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import torch as th
+from grid import BC_ONLY, SUITES, load_demos, settings_of
+from stable_baselines3.common.callbacks import BaseCallback
+
+from sb3_iq import IQLearn
+
+
+class PrintScale(BaseCallback):
+    def __init__(self, lambda_gp: float, every: int) -> None:
+        super().__init__()
+        self.lambda_gp, self.every = lambda_gp, every
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps % self.every == 0:
+            logged = self.model.logger.name_to_value
+            if "train/gp_loss" in logged:
+                print(
+                    f"{self.num_timesteps:>7} steps: E||grad Q||^2 {logged['train/gp_loss'] / self.lambda_gp:12.1f}, "
+                    f"IQ loss {logged['train/loss'] - logged['train/gp_loss']:+.3f}",
+                    flush=True,
+                )
+        return True
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--suite", default="online-continuous-tune", choices=sorted(SUITES))
+    parser.add_argument("--env", default=None, help="the suite's cell of this env (default: its first cell)")
+    parser.add_argument("--steps", type=int, default=12_000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--lambda-gp", type=float, default=1e-6)
+    parser.add_argument("--every", type=int, default=2000)
+    args = parser.parse_args()
+    th.set_num_threads(1)
+    cells = [c for c in SUITES[args.suite][0] if args.env in (None, c.env_id)]
+    if not cells:
+        parser.error(f"--env {args.env}: no cell of suite {args.suite} has it")
+    cell = cells[0]
+    settings = {key: value for key, value in settings_of(cell, {}).items() if key not in BC_ONLY}
+    model = IQLearn(
+        "MlpPolicy",
+        cell.env_id,
+        expert_data=load_demos(cell, args.seed),
+        seed=args.seed,
+        online=cell.online,
+        gradient_penalty="zero_centered",
+        lambda_gp=args.lambda_gp,
+        **settings,
+    )
+    model.learn(args.steps, callback=PrintScale(args.lambda_gp, args.every))
+
+
+if __name__ == "__main__":
+    main()
