@@ -1,8 +1,9 @@
 """How steep Q is between the expert's and the agent's samples: E||grad Q||^2 at their interpolates, every 2000 steps.
 
-Trains IQ-Learn with the library defaults on a cell of ``grid.py`` (one seed) with the zero-centred gradient penalty at a
-weight too small to act (``--lambda-gp``, 1e-6), and prints the logged penalty divided by that weight beside the IQ
-loss, to choose the weight of the penalty before runs that use it::
+Trains IQ-Learn with the cell's settings on a cell of ``grid.py`` (one seed) with the zero-centred gradient penalty at a
+tiny weight (``--lambda-gp``, 1e-6), and prints the logged penalty divided by that weight beside the IQ loss, to choose
+the weight of the penalty before runs that use it. The tiny weight acts once the penalty it gives reaches the IQ loss
+(both printed), so later lines understate how steep Q gets without it::
 
     python benchmarks/gradient_scale.py --suite online-continuous-tune --steps 12000 --seed 0
 """
@@ -10,9 +11,13 @@ loss, to choose the weight of the penalty before runs that use it::
 from __future__ import annotations
 
 import argparse
+import json
+import shlex
+import sys
 
 import torch as th
 from grid import BC_ONLY, SUITES, load_demos, settings_of
+from provenance import provenance
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_iq import IQLearn
@@ -35,6 +40,12 @@ class PrintScale(BaseCallback):
         return True
 
 
+def header() -> str:
+    """The command, machine and versions, as comment lines above the output."""
+    command = "python benchmarks/gradient_scale.py " + shlex.join(sys.argv[1:])
+    return f"# {command}\n# {json.dumps(provenance())}"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--suite", default="online-continuous-tune", choices=sorted(SUITES))
@@ -45,6 +56,7 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=2000)
     args = parser.parse_args()
     th.set_num_threads(1)
+    print(header(), flush=True)
     cells = [c for c in SUITES[args.suite][0] if args.env in (None, c.env_id)]
     if not cells:
         parser.error(f"--env {args.env}: no cell of suite {args.suite} has it")
