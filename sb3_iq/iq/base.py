@@ -827,15 +827,14 @@ class IQLearn(OffPolicyAlgorithm):
             inputs.append(act_hat)
         q_hat = q_of_inputs(obs_hat, act_hat)
         q_hat = q_hat.reshape(-1, n)  # (n_critics, B)
+        zero_centered = self._gradient_penalty_form() == "zero_centered"
+        penalty = losses.zero_centered_gradient_penalty if zero_centered else losses.gradient_penalty
         penalties = []
         for q_one in q_hat:
             grads = th.autograd.grad(q_one.sum(), inputs, create_graph=True, retain_graph=True)
             # (B, obs_dim [+ act_dim]) gradient of this Q with respect to its inputs
             flat = th.cat([g.flatten(1) for g in grads], dim=1)
-            if self._gradient_penalty_form() == "zero_centered":
-                penalties.append(losses.zero_centered_gradient_penalty(flat, self.lambda_gp))
-            else:
-                penalties.append(losses.gradient_penalty(flat, self.lambda_gp))
+            penalties.append(penalty(flat, self.lambda_gp))
         return th.stack(penalties)
 
     def _record_terms(self, terms: dict[str, th.Tensor], gradient_step: int) -> None:
