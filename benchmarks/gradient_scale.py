@@ -6,6 +6,7 @@ the weight of the penalty before runs that use it. The tiny weight acts once the
 (both printed), so later lines understate how steep Q gets without it::
 
     python benchmarks/gradient_scale.py --suite online-continuous-tune --steps 12000 --seed 0
+    python benchmarks/gradient_scale.py --suite online-continuous-tune --steps 12000 --seed 0 --inputs standardized
 """
 
 from __future__ import annotations
@@ -54,6 +55,12 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--lambda-gp", type=float, default=1e-6)
     parser.add_argument("--every", type=int, default=2000)
+    parser.add_argument(
+        "--inputs",
+        default="raw",
+        choices=("raw", "standardized"),
+        help="the gradient with respect to the raw inputs, or to the inputs divided by their spread in the batch",
+    )
     args = parser.parse_args()
     th.set_num_threads(1)
     print(header(), flush=True)
@@ -70,6 +77,7 @@ def main() -> None:
         online=cell.online,
         gradient_penalty="zero_centered",
         lambda_gp=args.lambda_gp,
+        gradient_penalty_inputs=args.inputs,
         **settings,
     )
     model.learn(args.steps, callback=PrintScale(args.lambda_gp, args.every))

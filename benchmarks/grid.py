@@ -69,7 +69,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 #: IQ-Learn keys that SQIL does not take, and RL Zoo / demo keys of hyperparams/iq.yml that no algorithm takes here.
 IQ_ONLY = ("divergence", "alpha_chi", "value_term", "chi2_on_agent", "use_target_network", "lambda_gp", "online")
-IQ_ONLY += ("terminal_value", "target_clip", "averaged_policy_tau", "gradient_penalty")
+IQ_ONLY += ("terminal_value", "target_clip", "averaged_policy_tau", "gradient_penalty", "gradient_penalty_inputs")
 #: Settings of the BC baseline alone (``--set bc_weight_decay=X``), kept apart from IQ-Learn's ``weight_decay`` so that
 #: the plain baseline does not pick up the YAML's value for IQ-Learn.
 BC_ONLY = ("bc_weight_decay",)

@@ -165,6 +165,12 @@ class IQLearn(OffPolicyAlgorithm):
         critic that marks the demonstrations themselves instead of what they do; or ``"none"``. None:
         ``"one_centered"`` for W1, ``"none"`` otherwise
     :param lambda_gp: weight of the gradient penalty
+    :param gradient_penalty_inputs: the inputs whose gradient is penalised: ``"raw"``, the observations and actions as
+        they are, or ``"standardized"``, each input dimension divided by its standard deviation over the batch's expert
+        and agent samples (the ends of the interpolates), that is ``sigma * grad Q`` elementwise. With raw inputs a
+        weight's effect depends on the scale of an env's observations (Q must be steeper where the expert's and the
+        agent's states lie closer together); standardized, ``lambda_gp`` bounds how far Q may move over one standard
+        deviation of the data, whatever the units
     :param terminal_value: V(s') after a termination: ``"zero"`` (Eq. 11 as written), ``"soft"``: the soft value of
         an absorbing state with reward 0 where every action is alike, ``alpha H_max / (1 - gamma)`` (with V = 0 the
         entropy bonus that every other state's soft value carries makes a termination look worse than going on, a bias
@@ -266,6 +272,7 @@ class IQLearn(OffPolicyAlgorithm):
         target_update_interval: int | None = None,
         gradient_penalty: str | None = None,
         lambda_gp: float = 10.0,
+        gradient_penalty_inputs: str = "raw",
         terminal_value: str | None = None,
         target_clip: float | str | None = None,
         absorbing_chi2_weight: float = 1.0,
@@ -340,6 +347,7 @@ class IQLearn(OffPolicyAlgorithm):
         )
         self.gradient_penalty = gradient_penalty if gradient_penalty is not None else _default_gradient_penalty(divergence)
         self.lambda_gp = lambda_gp
+        self.gradient_penalty_inputs = gradient_penalty_inputs
         self.terminal_value = terminal_value if terminal_value is not None else defaults.get("terminal_value", "zero")
         self.target_clip = _resolve_target_clip(target_clip, defaults.get("target_clip"), divergence)
         self.absorbing_chi2_weight = absorbing_chi2_weight
@@ -384,6 +392,10 @@ class IQLearn(OffPolicyAlgorithm):
             )
         if isinstance(self.lambda_gp, bool) or not float(self.lambda_gp) >= 0:
             raise ValueError(f"lambda_gp must be a number >= 0, got {self.lambda_gp!r}")
+        if self.gradient_penalty_inputs not in GRADIENT_PENALTY_INPUTS:
+            raise ValueError(
+                f"gradient_penalty_inputs must be one of {GRADIENT_PENALTY_INPUTS}, got {self.gradient_penalty_inputs!r}"
+            )
         if self.terminal_value not in ("zero", "learned", "soft"):
             raise ValueError(f"terminal_value must be 'zero', 'learned' or 'soft', got {self.terminal_value!r}")
         if self.terminal_value == "soft" and self.gamma >= 1:
@@ -829,11 +841,20 @@ class IQLearn(OffPolicyAlgorithm):
         q_hat = q_hat.reshape(-1, n)  # (n_critics, B)
         zero_centered = self._gradient_penalty_form() == "zero_centered"
         penalty = losses.zero_centered_gradient_penalty if zero_centered else losses.gradient_penalty
+        scale = None
+        # models saved before the option existed penalised the raw inputs
+        if getattr(self, "gradient_penalty_inputs", "raw") == "standardized":
+            ends = [th.cat([expert_obs.flatten(1), other_obs.flatten(1)], dim=0)]
+            if len(inputs) == 2:
+                ends.append(th.cat([expert_act, other_act], dim=0))
+            scale = losses.input_scale(th.cat(ends, dim=1))  # (obs_dim [+ act_dim],)
         penalties = []
         for q_one in q_hat:
             grads = th.autograd.grad(q_one.sum(), inputs, create_graph=True, retain_graph=True)
             # (B, obs_dim [+ act_dim]) gradient of this Q with respect to its inputs
             flat = th.cat([g.flatten(1) for g in grads], dim=1)
+            if scale is not None:  # the gradient with respect to the standardized inputs x / sigma
+                flat = flat * scale
             penalties.append(penalty(flat, self.lambda_gp))
         return th.stack(penalties)
 
@@ -1020,6 +1041,10 @@ def _check_batch_size(batch_size: Any) -> None:
         return
     if isinstance(batch_size, bool) or not isinstance(batch_size, int | np.integer) or batch_size <= 0:
         raise ValueError(f"batch_size must be an int > 0 (per source), got {batch_size!r}")
+
+
+#: The inputs whose gradient the penalty takes (``gradient_penalty_inputs``).
+GRADIENT_PENALTY_INPUTS: tuple[str, ...] = ("raw", "standardized")
 
 
 def _default_gradient_penalty(divergence: str) -> str:

@@ -266,6 +266,19 @@ def zero_centered_gradient_penalty(gradients: th.Tensor, lambda_gp: float = 10.0
     return lambda_gp * (gradients**2).sum(dim=1).mean()
 
 
+def input_scale(samples: th.Tensor) -> th.Tensor:
+    """Each input dimension's standard deviation over a batch, without gradient: the factor that turns a gradient with
+    respect to the inputs into one with respect to the standardized inputs ``x / sigma`` (``sigma * grad``).
+
+    A dimension that does not vary in the batch gets 0: Q's slope along it is not penalised, as no two samples of the
+    batch differ there.
+
+    :param samples: (batch, n_inputs) the samples the inputs are drawn between
+    :return: (n_inputs,)
+    """
+    return samples.detach().std(dim=0, unbiased=False)
+
+
 #: The forms of the critic's gradient penalty (:func:`gradient_penalty`, :func:`zero_centered_gradient_penalty`).
 GRADIENT_PENALTIES: tuple[str, ...] = ("none", "one_centered", "zero_centered")
 

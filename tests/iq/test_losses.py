@@ -145,6 +145,17 @@ def test_zero_centered_gradient_penalty():
     assert losses.gradient_penalty(flat, 10.0).item() == pytest.approx(10.0)
 
 
+def test_input_scale_is_each_dimension_std_over_the_batch():
+    # column 0: 1 and 3 -> std 1 (population); column 1 constant -> 0, its slope left free
+    samples = th.tensor([[1.0, 5.0], [3.0, 5.0]], dtype=th.float64, requires_grad=True)
+    scale = losses.input_scale(samples)
+    assert scale.tolist() == pytest.approx([1.0, 0.0])
+    assert not scale.requires_grad
+    # the standardized gradient: a slope of 2 per unit is 2 per standard deviation here, the constant column's is dropped
+    grads = th.tensor([[2.0, 7.0]], dtype=th.float64)
+    assert losses.zero_centered_gradient_penalty(grads * scale, 1.0).item() == pytest.approx(4.0)
+
+
 def test_tv_bound_and_squash():
     bound = losses.tv_q_bound(gamma=0.9, max_entropy=math.log(2), temperature=1.0)
     assert bound == pytest.approx((0.5 + math.log(2)) / 0.1)

@@ -380,6 +380,44 @@ def test_zero_centered_penalty_is_the_squared_input_gradient_at_the_interpolates
     assert penalty.item() == pytest.approx(expected.item(), rel=1e-5)
 
 
+@pytest.mark.parametrize("online", [True, False], ids=["online", "offline"])
+def test_standardized_penalty_scales_each_input_gradient_by_the_batch_std(online, pendulum_demos, tmp_path):
+    kwargs = dict(
+        expert_data=pendulum_demos,
+        online=online,
+        gradient_penalty="zero_centered",
+        lambda_gp=3.0,
+        batch_size=8,
+        learning_starts=10,
+        policy_kwargs=dict(net_arch=[16, 16]),
+        seed=0,
+    )
+    model = IQLearn("MlpPolicy", "Pendulum-v1", gradient_penalty_inputs="standardized", **kwargs)
+    model.learn(20)
+    batch = model._sample_batch(8)
+    th.manual_seed(0)
+    penalty = model._gradient_penalty(batch, model._critic_q)
+    th.manual_seed(0)
+    n = batch.n_expert
+    eps = th.rand(n, 1)
+    other_obs = batch.observations[n:] if online else batch.next_observations[:n]
+    other_act = batch.actions[n:] if online else batch.actions[:n]
+    obs_hat = (eps * batch.observations[:n] + (1 - eps) * other_obs).requires_grad_(True)
+    act_hat = (eps * batch.actions[:n] + (1 - eps) * other_act).requires_grad_(True)
+    q_one = model.critic.q_networks[0](th.cat([obs_hat, act_hat], dim=1)).flatten()
+    grads = th.cat(th.autograd.grad(q_one.sum(), [obs_hat, act_hat]), dim=1)  # (B, obs_dim + act_dim)
+    ends = th.cat([th.cat([batch.observations[:n], other_obs]), th.cat([batch.actions[:n], other_act])], dim=1)
+    sigma = ends.std(dim=0, unbiased=False)  # by hand: each input's spread over both ends
+    expected = 3.0 * ((grads * sigma) ** 2).sum(dim=1).mean()
+    assert penalty.item() == pytest.approx(expected.item(), rel=1e-5)
+    # and it is not the raw penalty (Pendulum's observations and actions do not all have unit spread)
+    raw = 3.0 * (grads**2).sum(dim=1).mean()
+    assert abs(penalty.item() - raw.item()) > 1e-3 * raw.item()
+    # the option is saved with the model
+    model.save(tmp_path / "model.zip")
+    assert IQLearn.load(tmp_path / "model.zip").gradient_penalty_inputs == "standardized"
+
+
 def test_gradient_penalty_arguments_are_checked(cartpole_demos):
     with pytest.raises(ValueError, match=r"gradient_penalty must be one of .* got 'l2'"):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, gradient_penalty="l2")
@@ -387,5 +425,7 @@ def test_gradient_penalty_arguments_are_checked(cartpole_demos):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, divergence="w1", gradient_penalty="none")
     with pytest.raises(ValueError, match=r"lambda_gp must be a number >= 0, got -1"):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, lambda_gp=-1)
+    with pytest.raises(ValueError, match=r"gradient_penalty_inputs must be one of \('raw', 'standardized'\), got 'std'"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, gradient_penalty_inputs="std")
     assert IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos).gradient_penalty == "none"
     assert IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, divergence="w1").gradient_penalty == "one_centered"
