@@ -347,8 +347,9 @@ def test_w1_penalises_each_critic_on_its_own(discrete, cartpole_demos, pendulum_
             assert penalties[i].item() == pytest.approx(expected.item(), rel=1e-5)
 
 
-@pytest.mark.parametrize("online", [True, False], ids=["online", "offline"])
-def test_zero_centered_penalty_is_the_squared_input_gradient_at_the_interpolates(online, pendulum_demos):
+def _penalty_at_interpolates(online, pendulum_demos, **kwargs):
+    """A tiny trained model's zero-centred penalty on one batch, and by hand: Q's input gradient at the same
+    interpolates, (B, obs_dim + act_dim), and the interpolates' two ends side by side, (2B, obs_dim + act_dim)."""
     model = IQLearn(
         "MlpPolicy",
         "Pendulum-v1",
@@ -360,6 +361,7 @@ def test_zero_centered_penalty_is_the_squared_input_gradient_at_the_interpolates
         learning_starts=10,
         policy_kwargs=dict(net_arch=[16, 16]),
         seed=0,
+        **kwargs,
     )
     model.learn(20)
     batch = model._sample_batch(8)
@@ -374,42 +376,23 @@ def test_zero_centered_penalty_is_the_squared_input_gradient_at_the_interpolates
     obs_hat = (eps * batch.observations[:n] + (1 - eps) * other_obs).requires_grad_(True)
     act_hat = (eps * batch.actions[:n] + (1 - eps) * other_act).requires_grad_(True)
     q_one = model.critic.q_networks[0](th.cat([obs_hat, act_hat], dim=1)).flatten()
-    grads = th.cat(th.autograd.grad(q_one.sum(), [obs_hat, act_hat]), dim=1)  # (B, obs_dim + act_dim)
-    expected = 3.0 * (grads**2).sum(dim=1).mean()
+    grads = th.cat(th.autograd.grad(q_one.sum(), [obs_hat, act_hat]), dim=1)
+    ends = th.cat([th.cat([batch.observations[:n], other_obs]), th.cat([batch.actions[:n], other_act])], dim=1)
     assert penalty.shape == (1,)
-    assert penalty.item() == pytest.approx(expected.item(), rel=1e-5)
+    return model, penalty, grads, ends
+
+
+@pytest.mark.parametrize("online", [True, False], ids=["online", "offline"])
+def test_zero_centered_penalty_is_the_squared_input_gradient_at_the_interpolates(online, pendulum_demos):
+    _, penalty, grads, _ = _penalty_at_interpolates(online, pendulum_demos)
+    assert penalty.item() == pytest.approx((3.0 * (grads**2).sum(dim=1).mean()).item(), rel=1e-5)
 
 
 @pytest.mark.parametrize("online", [True, False], ids=["online", "offline"])
 def test_standardized_penalty_scales_each_input_gradient_by_the_batch_std(online, pendulum_demos, tmp_path):
-    kwargs = dict(
-        expert_data=pendulum_demos,
-        online=online,
-        gradient_penalty="zero_centered",
-        lambda_gp=3.0,
-        batch_size=8,
-        learning_starts=10,
-        policy_kwargs=dict(net_arch=[16, 16]),
-        seed=0,
-    )
-    model = IQLearn("MlpPolicy", "Pendulum-v1", gradient_penalty_inputs="standardized", **kwargs)
-    model.learn(20)
-    batch = model._sample_batch(8)
-    th.manual_seed(0)
-    penalty = model._gradient_penalty(batch, model._critic_q)
-    th.manual_seed(0)
-    n = batch.n_expert
-    eps = th.rand(n, 1)
-    other_obs = batch.observations[n:] if online else batch.next_observations[:n]
-    other_act = batch.actions[n:] if online else batch.actions[:n]
-    obs_hat = (eps * batch.observations[:n] + (1 - eps) * other_obs).requires_grad_(True)
-    act_hat = (eps * batch.actions[:n] + (1 - eps) * other_act).requires_grad_(True)
-    q_one = model.critic.q_networks[0](th.cat([obs_hat, act_hat], dim=1)).flatten()
-    grads = th.cat(th.autograd.grad(q_one.sum(), [obs_hat, act_hat]), dim=1)  # (B, obs_dim + act_dim)
-    ends = th.cat([th.cat([batch.observations[:n], other_obs]), th.cat([batch.actions[:n], other_act])], dim=1)
+    model, penalty, grads, ends = _penalty_at_interpolates(online, pendulum_demos, gradient_penalty_inputs="standardized")
     sigma = ends.std(dim=0, unbiased=False)  # by hand: each input's spread over both ends
-    expected = 3.0 * ((grads * sigma) ** 2).sum(dim=1).mean()
-    assert penalty.item() == pytest.approx(expected.item(), rel=1e-5)
+    assert penalty.item() == pytest.approx((3.0 * ((grads * sigma) ** 2).sum(dim=1).mean()).item(), rel=1e-5)
     # and it is not the raw penalty (Pendulum's observations and actions do not all have unit spread)
     raw = 3.0 * (grads**2).sum(dim=1).mean()
     assert abs(penalty.item() - raw.item()) > 1e-3 * raw.item()
