@@ -22,6 +22,7 @@ from provenance import provenance
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_iq import IQLearn
+from sb3_iq.iq.base import GRADIENT_PENALTY_INPUTS
 
 
 class PrintScale(BaseCallback):
@@ -58,7 +59,7 @@ def main() -> None:
     parser.add_argument(
         "--inputs",
         default="raw",
-        choices=("raw", "standardized"),
+        choices=GRADIENT_PENALTY_INPUTS,
         help="the gradient with respect to the raw inputs, or to the inputs divided by their spread in the batch",
     )
     args = parser.parse_args()
