@@ -22,7 +22,7 @@ from provenance import provenance
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_iq import IQLearn
-from sb3_iq.iq.base import GRADIENT_PENALTY_INPUTS
+from sb3_iq.iq.options import GRADIENT_PENALTY_INPUTS
 
 
 class PrintScale(BaseCallback):

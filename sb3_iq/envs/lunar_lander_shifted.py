@@ -26,6 +26,7 @@ class LunarLanderShifted(LunarLander):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed, options=options)
         shift = (self.start_x - 0.5) * VIEWPORT_W / SCALE
+        assert self.lander is not None  # built by LunarLander's reset
         for body in (self.lander, *self.legs):
             body.position = (body.position[0] + shift, body.position[1])
         noop: Any = np.array([0.0, 0.0]) if self.continuous else 0

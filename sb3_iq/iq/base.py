@@ -20,19 +20,27 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common import utils
-from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
+from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.preprocessing import is_image_space
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, Schedule
 from stable_baselines3.common.utils import FloatSchedule
-from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 
 from sb3_iq.common.files import atomic_write
 from sb3_iq.common.model_files import IQ_DATA_KEYS, describe_model, read_model_data
 from sb3_iq.iq import losses
 from sb3_iq.iq.buffers import ExpertDictReplayBuffer, ExpertReplayBuffer, make_expert_buffer
 from sb3_iq.iq.demos import ExpertDataLike, channel_first_like, select_expert_data, spaces_from, time_limit_of
+from sb3_iq.iq.options import (
+    check_batch_size,
+    check_gamma,
+    check_options,
+    check_replay_buffer_class,
+    default_gradient_penalty,
+    resolve_target_clip,
+    resolve_weight_decay,
+)
 
 SelfIQLearn = TypeVar("SelfIQLearn", bound="IQLearn")
 
@@ -293,8 +301,8 @@ class IQLearn(OffPolicyAlgorithm):
         defaults = {**self.variant_defaults, **self.variant_defaults.get("online" if online else "offline", {})}
         self.online = online
         # Checked before SB3 builds anything: a bad batch size otherwise surfaces as a misleading loss error.
-        _check_batch_size(batch_size)
-        _check_gamma(gamma)
+        check_batch_size(batch_size)
+        check_gamma(gamma)
         super().__init__(
             policy,
             env,  # type: ignore[arg-type]
@@ -345,15 +353,15 @@ class IQLearn(OffPolicyAlgorithm):
         self.target_update_interval = (
             target_update_interval if target_update_interval is not None else defaults["target_update_interval"]
         )
-        self.gradient_penalty = gradient_penalty if gradient_penalty is not None else _default_gradient_penalty(divergence)
+        self.gradient_penalty = gradient_penalty if gradient_penalty is not None else default_gradient_penalty(divergence)
         self.lambda_gp = lambda_gp
         self.gradient_penalty_inputs = gradient_penalty_inputs
         self.terminal_value = terminal_value if terminal_value is not None else defaults.get("terminal_value", "zero")
-        self.target_clip = _resolve_target_clip(target_clip, defaults.get("target_clip"), divergence)
+        self.target_clip = resolve_target_clip(target_clip, defaults.get("target_clip"), divergence)
         self.absorbing_chi2_weight = absorbing_chi2_weight
         self.averaged_policy_tau = averaged_policy_tau
         self.offline_warmup_steps = offline_warmup_steps
-        self.weight_decay = _resolve_weight_decay(weight_decay, policy_kwargs, defaults.get("weight_decay", 0.0))
+        self.weight_decay = resolve_weight_decay(weight_decay, policy_kwargs, defaults.get("weight_decay", 0.0))
         self.expert_buffer = None
         self.state_only = False
         self.log_ent_coef: th.Tensor | None = None
@@ -364,66 +372,7 @@ class IQLearn(OffPolicyAlgorithm):
 
     # ------------------------------------------------------------------ set-up
     def _validate_options(self) -> None:
-        if self.divergence not in losses.DIVERGENCES:
-            raise ValueError(f"divergence={self.divergence!r} is not one of {losses.DIVERGENCES}")
-        if self.value_term not in losses.VALUE_TERMS:
-            raise ValueError(f"value_term={self.value_term!r} is not one of {losses.VALUE_TERMS}")
-        if self.value_term == "mixture" and not self.online:
-            raise ValueError("value_term='mixture' needs agent samples: use 'expert' or 'v0' offline")
-        if self.alpha_chi <= 0:
-            raise ValueError(f"alpha_chi must be > 0, got {self.alpha_chi}")
-        if self.target_update_interval < 1:
-            raise ValueError(f"target_update_interval must be >= 1, got {self.target_update_interval}")
-        if not 0 < self.tau <= 1:
-            raise ValueError(f"tau must be in (0, 1], got {self.tau}")
-        if isinstance(self.ent_coef, str) and not self.ent_coef.startswith("auto"):
-            raise ValueError(f"ent_coef must be a positive float, 'auto' or 'auto_<init>', got {self.ent_coef!r}")
-        if not isinstance(self.ent_coef, str) and float(self.ent_coef) <= 0:
-            raise ValueError(f"ent_coef must be > 0, got {self.ent_coef}")
-        _check_replay_buffer_class(self.replay_buffer_class)
-        if self.gradient_penalty not in losses.GRADIENT_PENALTIES:
-            raise ValueError(
-                f"gradient_penalty must be one of {losses.GRADIENT_PENALTIES} or None, got {self.gradient_penalty!r}"
-            )
-        if self.divergence == "w1" and self.gradient_penalty == "none":
-            raise ValueError(
-                'divergence="w1" needs a 1-Lipschitz Q, which its gradient penalty enforces: gradient_penalty="none" '
-                'leaves the objective unbounded; use "one_centered" (WGAN-GP, the default for w1) or "zero_centered"'
-            )
-        if isinstance(self.lambda_gp, bool) or not float(self.lambda_gp) >= 0:
-            raise ValueError(f"lambda_gp must be a number >= 0, got {self.lambda_gp!r}")
-        if self.gradient_penalty_inputs not in GRADIENT_PENALTY_INPUTS:
-            raise ValueError(
-                f"gradient_penalty_inputs must be one of {GRADIENT_PENALTY_INPUTS}, got {self.gradient_penalty_inputs!r}"
-            )
-        if self.terminal_value not in ("zero", "learned", "soft"):
-            raise ValueError(f"terminal_value must be 'zero', 'learned' or 'soft', got {self.terminal_value!r}")
-        if self.terminal_value == "soft" and self.gamma >= 1:
-            raise ValueError("terminal_value='soft' is alpha H_max / (1 - gamma): it needs gamma < 1")
-        if self.terminal_value == "learned" and self.gamma >= 1:
-            raise ValueError("terminal_value='learned' learns (1 - gamma) V of the absorbing state: it needs gamma < 1")
-        clip = self.target_clip
-        if clip is not None and clip != "auto" and (isinstance(clip, str) or not float(clip) > 0):
-            raise ValueError(f"target_clip must be a number > 0, 'auto', 'none' or None, got {self.target_clip!r}")
-        if self.target_clip == "auto":
-            losses.reward_bound(self.divergence, self.alpha_chi, self._chi2_covers_agent())  # raises for other distances
-        if isinstance(self.absorbing_chi2_weight, bool) or not float(self.absorbing_chi2_weight) > 0:
-            raise ValueError(f"absorbing_chi2_weight must be a number > 0, got {self.absorbing_chi2_weight!r}")
-        if float(self.absorbing_chi2_weight) != 1.0 and (self.terminal_value != "learned" or self.divergence != "chi2"):
-            raise ValueError(
-                f"absorbing_chi2_weight={self.absorbing_chi2_weight!r} weighs the chi^2 regulariser on the absorbing state's"
-                f" own rows: it needs terminal_value='learned' and divergence='chi2', got terminal_value="
-                f"{self.terminal_value!r} and divergence={self.divergence!r}"
-            )
-        if self.averaged_policy_tau is not None and not 0 < float(self.averaged_policy_tau) <= 1:
-            raise ValueError(f"averaged_policy_tau must be in (0, 1] or None, got {self.averaged_policy_tau!r}")
-        warmup = self.offline_warmup_steps
-        if isinstance(warmup, bool) or not isinstance(warmup, int) or warmup < 0:
-            raise ValueError(f"offline_warmup_steps must be an integer >= 0, got {warmup!r}")
-        if warmup > 0 and not self.online:
-            raise ValueError(
-                f"offline_warmup_steps={warmup} warms an online run up on the demos alone: offline, every step is such a step"
-            )
+        check_options(self)
 
     def _chi2_covers_agent(self) -> bool:
         """Whether the chi^2 regulariser is applied to the agent's samples as well as the expert's."""
@@ -518,7 +467,7 @@ class IQLearn(OffPolicyAlgorithm):
         if self.replay_buffer is not None:
             return
         assert self.replay_buffer_class is not None
-        _check_replay_buffer_class(self.replay_buffer_class)
+        check_replay_buffer_class(self.replay_buffer_class)
         self.replay_buffer = self.replay_buffer_class(
             self.buffer_size,
             self.observation_space,
@@ -812,7 +761,7 @@ class IQLearn(OffPolicyAlgorithm):
 
     def _gradient_penalty_form(self) -> str:
         """The gradient penalty in use (models saved before ``gradient_penalty`` existed had one for W1 alone)."""
-        return getattr(self, "gradient_penalty", None) or _default_gradient_penalty(self.divergence)
+        return getattr(self, "gradient_penalty", None) or default_gradient_penalty(self.divergence)
 
     def _gradient_penalty(self, batch: _Batch, q_of_inputs: Any) -> th.Tensor:
         """The gradient penalty at random interpolates of expert and agent inputs (Appendix B.1 for W1).
@@ -1034,70 +983,6 @@ class IQLearn(OffPolicyAlgorithm):
         if isinstance(path, io.BufferedIOBase):
             path.seek(0)
         return super(IQLearn, variant).load(path, **options, **kwargs)  # type: ignore[return-value]
-
-
-def _check_batch_size(batch_size: Any) -> None:
-    if batch_size is None:
-        return
-    if isinstance(batch_size, bool) or not isinstance(batch_size, int | np.integer) or batch_size <= 0:
-        raise ValueError(f"batch_size must be an int > 0 (per source), got {batch_size!r}")
-
-
-#: The inputs whose gradient the penalty takes (``gradient_penalty_inputs``).
-GRADIENT_PENALTY_INPUTS: tuple[str, ...] = ("raw", "standardized")
-
-
-def _default_gradient_penalty(divergence: str) -> str:
-    """W1 needs its Lipschitz penalty (WGAN-GP's, one-centred); the other distances need none."""
-    return "one_centered" if divergence == "w1" else "none"
-
-
-def _resolve_target_clip(target_clip: float | str | None, default: float | str | None, divergence: str) -> float | str | None:
-    """The clip a model trains with: None (no clip), a bound, or ``"auto"``.
-
-    ``None`` takes the variant's default, ``"auto"`` only where the divergence bounds the reward (chi^2, TV); ``"none"``
-    asks for no clip where the default has one.
-    """
-    if target_clip is None:
-        return default if default != "auto" or divergence in losses.REWARD_BOUNDED_DIVERGENCES else None
-    if isinstance(target_clip, str) and target_clip == "none":
-        return None
-    return target_clip
-
-
-def _resolve_weight_decay(weight_decay: float | None, policy_kwargs: dict[str, Any] | None, default: float) -> float:
-    """The optimisers' weight decay: the argument, else ``policy_kwargs["optimizer_kwargs"]``'s, else the default."""
-    given = (policy_kwargs or {}).get("optimizer_kwargs", {}).get("weight_decay")
-    if weight_decay is None:
-        return float(given) if given is not None else float(default)
-    if not isinstance(weight_decay, float | int) or not weight_decay >= 0:
-        raise ValueError(f"weight_decay must be a number >= 0, got {weight_decay!r}")
-    if given is not None and float(given) != float(weight_decay):
-        raise ValueError(
-            f"weight_decay={weight_decay} and policy_kwargs['optimizer_kwargs']['weight_decay']={given} disagree: give one"
-        )
-    return float(weight_decay)
-
-
-def _check_gamma(gamma: Any) -> None:
-    # 0 is allowed: it removes the dynamics from the objective (the paper's ablation, Appendix E.2)
-    if not isinstance(gamma, float | int | np.floating) or not 0 <= float(gamma) <= 1:
-        raise ValueError(f"gamma must be in [0, 1], got {gamma!r}")
-
-
-def _check_replay_buffer_class(replay_buffer_class: type | None) -> None:
-    if replay_buffer_class is None:
-        return
-    if issubclass(replay_buffer_class, NStepReplayBuffer):
-        raise ValueError(
-            f"replay_buffer_class={replay_buffer_class.__name__} gives n-step returns, which IQ-Learn's one-step objective "
-            "(r = Q(s,a) - gamma V(s')) cannot use: use SB3's ReplayBuffer (the default)"
-        )
-    if issubclass(replay_buffer_class, HerReplayBuffer):
-        raise ValueError(
-            "replay_buffer_class=HerReplayBuffer relabels goals and env rewards; IQ-Learn learns its reward from the "
-            "demonstrations and would imitate relabelled, never-demonstrated goals: use SB3's DictReplayBuffer"
-        )
 
 
 __all__ = ["IQLearn", "NonFiniteLossError", "batch_size_of", "cat_obs"]

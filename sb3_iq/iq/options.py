@@ -1,0 +1,144 @@
+"""IQLearn's arguments: their checks, and how the ones left as None resolve to a variant's defaults.
+
+Kept apart from :mod:`sb3_iq.iq.base` so that the errors a user meets for a bad argument read in one place.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from stable_baselines3.common.buffers import NStepReplayBuffer
+from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
+
+from sb3_iq.iq import losses
+
+if TYPE_CHECKING:
+    from sb3_iq.iq.base import IQLearn
+
+#: The inputs whose gradient the penalty takes (``gradient_penalty_inputs``).
+GRADIENT_PENALTY_INPUTS: tuple[str, ...] = ("raw", "standardized")
+
+
+def check_options(model: IQLearn) -> None:
+    """Raise ``ValueError`` naming the argument and its value for any option, or pair of options, out of range."""
+    if model.divergence not in losses.DIVERGENCES:
+        raise ValueError(f"divergence={model.divergence!r} is not one of {losses.DIVERGENCES}")
+    if model.value_term not in losses.VALUE_TERMS:
+        raise ValueError(f"value_term={model.value_term!r} is not one of {losses.VALUE_TERMS}")
+    if model.value_term == "mixture" and not model.online:
+        raise ValueError("value_term='mixture' needs agent samples: use 'expert' or 'v0' offline")
+    if model.alpha_chi <= 0:
+        raise ValueError(f"alpha_chi must be > 0, got {model.alpha_chi}")
+    if model.target_update_interval < 1:
+        raise ValueError(f"target_update_interval must be >= 1, got {model.target_update_interval}")
+    if not 0 < model.tau <= 1:
+        raise ValueError(f"tau must be in (0, 1], got {model.tau}")
+    if isinstance(model.ent_coef, str) and not model.ent_coef.startswith("auto"):
+        raise ValueError(f"ent_coef must be a positive float, 'auto' or 'auto_<init>', got {model.ent_coef!r}")
+    if not isinstance(model.ent_coef, str) and float(model.ent_coef) <= 0:
+        raise ValueError(f"ent_coef must be > 0, got {model.ent_coef}")
+    check_replay_buffer_class(model.replay_buffer_class)
+    if model.gradient_penalty not in losses.GRADIENT_PENALTIES:
+        raise ValueError(
+            f"gradient_penalty must be one of {losses.GRADIENT_PENALTIES} or None, got {model.gradient_penalty!r}"
+        )
+    if model.divergence == "w1" and model.gradient_penalty == "none":
+        raise ValueError(
+            'divergence="w1" needs a 1-Lipschitz Q, which its gradient penalty enforces: gradient_penalty="none" '
+            'leaves the objective unbounded; use "one_centered" (WGAN-GP, the default for w1) or "zero_centered"'
+        )
+    if isinstance(model.lambda_gp, bool) or not float(model.lambda_gp) >= 0:
+        raise ValueError(f"lambda_gp must be a number >= 0, got {model.lambda_gp!r}")
+    if model.gradient_penalty_inputs not in GRADIENT_PENALTY_INPUTS:
+        raise ValueError(
+            f"gradient_penalty_inputs must be one of {GRADIENT_PENALTY_INPUTS}, got {model.gradient_penalty_inputs!r}"
+        )
+    if model.terminal_value not in ("zero", "learned", "soft"):
+        raise ValueError(f"terminal_value must be 'zero', 'learned' or 'soft', got {model.terminal_value!r}")
+    if model.terminal_value == "soft" and model.gamma >= 1:
+        raise ValueError("terminal_value='soft' is alpha H_max / (1 - gamma): it needs gamma < 1")
+    if model.terminal_value == "learned" and model.gamma >= 1:
+        raise ValueError("terminal_value='learned' learns (1 - gamma) V of the absorbing state: it needs gamma < 1")
+    clip = model.target_clip
+    if clip is not None and clip != "auto" and (isinstance(clip, str) or not float(clip) > 0):
+        raise ValueError(f"target_clip must be a number > 0, 'auto', 'none' or None, got {model.target_clip!r}")
+    if model.target_clip == "auto":
+        losses.reward_bound(model.divergence, model.alpha_chi, model._chi2_covers_agent())  # raises for other distances
+    if isinstance(model.absorbing_chi2_weight, bool) or not float(model.absorbing_chi2_weight) > 0:
+        raise ValueError(f"absorbing_chi2_weight must be a number > 0, got {model.absorbing_chi2_weight!r}")
+    if float(model.absorbing_chi2_weight) != 1.0 and (model.terminal_value != "learned" or model.divergence != "chi2"):
+        raise ValueError(
+            f"absorbing_chi2_weight={model.absorbing_chi2_weight!r} weighs the chi^2 regulariser on the absorbing state's"
+            f" own rows: it needs terminal_value='learned' and divergence='chi2', got terminal_value="
+            f"{model.terminal_value!r} and divergence={model.divergence!r}"
+        )
+    if model.averaged_policy_tau is not None and not 0 < float(model.averaged_policy_tau) <= 1:
+        raise ValueError(f"averaged_policy_tau must be in (0, 1] or None, got {model.averaged_policy_tau!r}")
+    warmup = model.offline_warmup_steps
+    if isinstance(warmup, bool) or not isinstance(warmup, int) or warmup < 0:
+        raise ValueError(f"offline_warmup_steps must be an integer >= 0, got {warmup!r}")
+    if warmup > 0 and not model.online:
+        raise ValueError(
+            f"offline_warmup_steps={warmup} warms an online run up on the demos alone: offline, every step is such a step"
+        )
+
+
+def check_batch_size(batch_size: Any) -> None:
+    if batch_size is None:
+        return
+    if isinstance(batch_size, bool) or not isinstance(batch_size, int | np.integer) or batch_size <= 0:
+        raise ValueError(f"batch_size must be an int > 0 (per source), got {batch_size!r}")
+
+
+def default_gradient_penalty(divergence: str) -> str:
+    """W1 needs its Lipschitz penalty (WGAN-GP's, one-centred); the other distances need none."""
+    return "one_centered" if divergence == "w1" else "none"
+
+
+def resolve_target_clip(target_clip: float | str | None, default: float | str | None, divergence: str) -> float | str | None:
+    """The clip a model trains with: None (no clip), a bound, or ``"auto"``.
+
+    ``None`` takes the variant's default, ``"auto"`` only where the divergence bounds the reward (chi^2, TV); ``"none"``
+    asks for no clip where the default has one.
+    """
+    if target_clip is None:
+        return default if default != "auto" or divergence in losses.REWARD_BOUNDED_DIVERGENCES else None
+    if isinstance(target_clip, str) and target_clip == "none":
+        return None
+    return target_clip
+
+
+def resolve_weight_decay(weight_decay: float | None, policy_kwargs: dict[str, Any] | None, default: float) -> float:
+    """The optimisers' weight decay: the argument, else ``policy_kwargs["optimizer_kwargs"]``'s, else the default."""
+    given = (policy_kwargs or {}).get("optimizer_kwargs", {}).get("weight_decay")
+    if weight_decay is None:
+        return float(given) if given is not None else float(default)
+    if not isinstance(weight_decay, float | int) or not weight_decay >= 0:
+        raise ValueError(f"weight_decay must be a number >= 0, got {weight_decay!r}")
+    if given is not None and float(given) != float(weight_decay):
+        raise ValueError(
+            f"weight_decay={weight_decay} and policy_kwargs['optimizer_kwargs']['weight_decay']={given} disagree: give one"
+        )
+    return float(weight_decay)
+
+
+def check_gamma(gamma: Any) -> None:
+    # 0 is allowed: it removes the dynamics from the objective (the paper's ablation, Appendix E.2)
+    if not isinstance(gamma, float | int | np.floating) or not 0 <= float(gamma) <= 1:
+        raise ValueError(f"gamma must be in [0, 1], got {gamma!r}")
+
+
+def check_replay_buffer_class(replay_buffer_class: type | None) -> None:
+    if replay_buffer_class is None:
+        return
+    if issubclass(replay_buffer_class, NStepReplayBuffer):
+        raise ValueError(
+            f"replay_buffer_class={replay_buffer_class.__name__} gives n-step returns, which IQ-Learn's one-step objective "
+            "(r = Q(s,a) - gamma V(s')) cannot use: use SB3's ReplayBuffer (the default)"
+        )
+    if issubclass(replay_buffer_class, HerReplayBuffer):
+        raise ValueError(
+            "replay_buffer_class=HerReplayBuffer relabels goals and env rewards; IQ-Learn learns its reward from the "
+            "demonstrations and would imitate relabelled, never-demonstrated goals: use SB3's DictReplayBuffer"
+        )
