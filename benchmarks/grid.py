@@ -1,11 +1,11 @@
 """The benchmark grid: env x method x demos x subsampling x expert file x seed, scored as users meet it.
 
 Every run trains one method on one cell's demos and stores one JSON line in ``benchmarks/results/grid.jsonl``: the
-final policy's return (deterministic, 50 episodes), an evaluation curve (10 episodes every 2k gradient steps offline,
-every 2k env steps online up to 50k steps and every 10k beyond), the best point of that curve (best-of-training, to
-set beside the paper's figures), their normalised scores ``(return - random) / (expert - random)`` (expert: the demo
-file's mean return; random: the uniform random policy's), timings, machine and versions. Finished runs are skipped,
-so an interrupted ``run`` resumes where it stopped.
+final policy's return (deterministic, 50 episodes), an evaluation curve (10 episodes every 2k gradient steps offline;
+online every 2k env steps in runs of up to 50k steps, every 10k in longer runs), the best point of that curve
+(best-of-training, to set beside the paper's figures), their normalised scores ``(return - random) / (expert -
+random)`` (expert: the demo file's mean return; random: the uniform random policy's), timings, machine and versions.
+Finished runs are skipped, so an interrupted ``run`` resumes where it stopped.
 
 Cells come in two splits. **Tune** cells use the demo files that settings were chosen on (the files shipped first);
 **report** cells use demos of a second, independently trained expert that no setting was chosen on. Cells of envs

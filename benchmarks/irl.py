@@ -7,8 +7,9 @@ Each subcommand appends JSON lines to ``benchmarks/results/irl.jsonl`` (skipping
   visits s2 (recorded with p = 0), evaluated with p = 0.5;
 - ``gridworld``: tabular IQ-Learn against Maximum-Entropy IRL on ``sb3_iq/GridWorld-v0`` (Appendix D.3): recovered
   rewards, their correlation with the true reward, wall time;
-- ``transfer``: reward transfer: PPO (CartPole) and SAC (Pendulum) trained from scratch on a trained IQ-Learn model's
-  recovered reward (``RecoveredRewardWrapper``), scored on the true reward, beside the same algorithm on the true reward;
+- ``transfer``: reward transfer: PPO (CartPole, LunarLander) and SAC (Pendulum) trained from scratch on a trained
+  IQ-Learn model's recovered reward (``RecoveredRewardWrapper``), scored on the true reward, beside the same algorithm
+  on the true reward;
 - ``correlation``: Pearson correlation of per-episode sums of recovered and true reward over episodes of a spread of
   policies (checkpoints of an RL run, from random to expert; Table 7);
 - ``pointmaze``: state-only IQ-Learn on ``sb3_iq/PointMaze-v0`` and its state reward over the maze (Fig. 5);
@@ -177,6 +178,17 @@ TRANSFER = {
     # env -> (demos, n demos, IQ-Learn kwargs, budget of IQ-Learn, RL algorithm, its kwargs, its budget)
     "CartPole-v1": ("CartPole-v1_ppo-s1", 10, dict(learning_starts=1000), 50_000, PPO, dict(), 100_000),
     "Pendulum-v1": ("Pendulum-v1_td3", 3, dict(gradient_steps=2, actor_learning_rate=3e-4), 20_000, SAC, dict(), 20_000),
+    # offline (the library's offline defaults, whole demos): online soft-Q on LunarLander takes hours here; PPO with
+    # RL Zoo's LunarLander settings on one env, whose checkpoints span random to landing
+    "LunarLander-v3": (
+        "LunarLander-v3_ppo-s1",
+        10,
+        dict(online=False),
+        100_000,
+        PPO,
+        dict(n_steps=1024, batch_size=64, gae_lambda=0.98, gamma=0.999, n_epochs=4, ent_coef=0.01),
+        500_000,
+    ),
 }
 
 
