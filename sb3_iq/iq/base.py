@@ -366,14 +366,11 @@ class IQLearn(OffPolicyAlgorithm):
         self.state_only = False
         self.log_ent_coef: th.Tensor | None = None
         self.ent_coef_optimizer: th.optim.Adam | None = None
-        self._validate_options()
+        check_options(self)
         if _init_setup_model:
             self._setup_model()
 
     # ------------------------------------------------------------------ set-up
-    def _validate_options(self) -> None:
-        check_options(self)
-
     def _chi2_covers_agent(self) -> bool:
         """Whether the chi^2 regulariser is applied to the agent's samples as well as the expert's."""
         return bool(self.chi2_on_agent and self.online)
