@@ -1,0 +1,85 @@
+"""benchmarks/screen.py: a screening rule applied to the late evaluations of runs in a results file."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def run_row(variant: str, curve: list[tuple[int, float]], seed: int = 0, final: float = 50.0) -> dict:
+    return {
+        "env_id": "Hopper-v5",
+        "split": "tune",
+        "method": "iq",
+        "variant": variant,
+        "seed": seed,
+        "curve": [list(point) for point in curve],
+        "final_return": final,
+        "best_return": max(value for _, value in curve),
+        "best_step": max(curve, key=lambda point: point[1])[0],
+        "expert_return": 110.0,
+        "random_return": 10.0,
+    }
+
+
+@pytest.fixture
+def screen_module(monkeypatch):
+    monkeypatch.syspath_prepend(str(REPO / "benchmarks"))
+    import screen
+
+    return screen
+
+
+def test_the_window_s_mean_and_minimum_are_normalised_by_the_run_s_own_expert_and_random_returns(screen_module):
+    # Normalised (return - 10) / 100: the window 20-40 holds 60, 110 and 90, i.e. 0.5, 1.0 and 0.8.
+    row = run_row("default", [(10, 210.0), (20, 60.0), (30, 110.0), (40, 90.0)])
+    figures = screen_module.window_figures(row, 20, 40)
+    assert figures["returns"] == [60.0, 110.0, 90.0]
+    assert figures["mean"] == pytest.approx((0.5 + 1.0 + 0.8) / 3)
+    assert figures["min"] == pytest.approx(0.5)
+
+
+def test_the_rule_needs_both_the_minimum_and_the_mean(screen_module):
+    rows = [
+        run_row("steady", [(10, 10.0), (20, 70.0), (30, 70.0)]),  # min 0.6, mean 0.6
+        run_row("swinging", [(10, 10.0), (20, 110.0), (30, 20.0)]),  # min 0.1, mean 0.55
+        run_row("other seed", [(10, 10.0), (20, 110.0), (30, 110.0)], seed=1),
+    ]
+    screened = screen_module.screen(rows, "Hopper-v5", "tune", "iq", 0, (20, 30), 0.5, 0.55)
+    entries = {entry["variant"]: entry for entry in screened}
+    assert set(entries) == {"steady", "swinging"}
+    assert entries["steady"]["passes"] and not entries["swinging"]["passes"]
+    strict = screen_module.screen(rows, "Hopper-v5", "tune", "iq", 0, (20, 30), 0.5, 0.65, variants=["steady"])
+    assert [entry["passes"] for entry in strict] == [False]
+    assert entries["steady"]["normalised_final"] == pytest.approx(0.4)
+
+
+def test_a_run_written_twice_counts_once_and_the_later_row_wins(screen_module):
+    rows = [run_row("default", [(10, 20.0)], final=20.0), run_row("default", [(10, 110.0)], final=110.0)]
+    [entry] = screen_module.screen(rows, "Hopper-v5", "tune", "iq", 0, (0, 10), 0.9, 0.9)
+    assert entry["final"] == 110.0 and entry["passes"]
+
+
+def test_no_run_or_no_evaluation_in_the_window_is_an_error_naming_what_is_missing(screen_module):
+    rows = [run_row("default", [(10, 20.0), (20, 30.0)])]
+    with pytest.raises(ValueError, match="seed 3"):
+        screen_module.screen(rows, "Hopper-v5", "tune", "iq", 3, (10, 20), 0.5, 0.5)
+    with pytest.raises(ValueError, match=r"no evaluation between step 30 and 40.*from 10 to 20"):
+        screen_module.screen(rows, "Hopper-v5", "tune", "iq", 0, (30, 40), 0.5, 0.5)
+
+
+def test_the_command_line_prints_a_markdown_table_and_names_the_file_on_error(tmp_path, screen_module, capsys):
+    results = tmp_path / "grid.jsonl"
+    results.write_text(json.dumps(run_row("default", [(10000, 60.0), (20000, 110.0)])) + "\n")
+    command = ["--results", str(results), "--env", "Hopper-v5", "--min-normalised", "0.5", "--mean-normalised", "0.7"]
+    screen_module.main([*command, "--window", "10000", "20000"])
+    assert "| default | 50.0 (0.40) | 110.0 (20k) | 0.75 / 0.50 | holds | 60, 110 |" in capsys.readouterr().out
+    for window, messages in ((["30000", "40000"], [str(results), "no evaluation"]), (["20000", "10000"], ["--window"])):
+        with pytest.raises(SystemExit) as exited:
+            screen_module.main([*command, "--window", *window])
+        error = capsys.readouterr().err
+        assert exited.value.code == 2 and all(message in error for message in messages), error
