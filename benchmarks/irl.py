@@ -28,6 +28,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import glob
 import json
 import time
 from pathlib import Path
@@ -255,6 +256,9 @@ def transfer(seeds: list[int]) -> None:
 
 
 def correlation(seeds: list[int]) -> None:
+    if CORRELATION_SOURCE:
+        correlation_of_given_model(seeds)
+        return
     for env_id, (_, _, _, _, algo, kwargs, budget) in selected(TRANSFER):
         for seed in seeds:
             if done("correlation", env=env_id, seed=seed, **iq_key("recovered")):
@@ -266,30 +270,62 @@ def correlation(seeds: list[int]) -> None:
                 learner = algo("MlpPolicy", env_id, seed=100 + seed, **kwargs)
                 learner.learn(budget, callback=CheckpointCallback(budget // 10, str(folder), name_prefix="rl"))
             policies: list[Any] = [algo.load(path) for path in sorted(folder.glob("*.zip"))]
-            action_space = gym.make(env_id).action_space
-            action_space.seed(seed)
-            policies.append(ScriptedPolicy(lambda _, space=action_space: space.sample()))
-            recovered, from_states, true = [], [], []
-            for i, policy in enumerate(policies):
-                episodes = ExpertData.collect(
-                    policy, gym.make(env_id), n_episodes=5, deterministic=False, seed=seed * 1000 + i
-                )
-                r, t = episode_sums(model, episodes)
-                recovered += r.tolist()
-                true += t.tolist()
-                # r(s, s') = E_{a~pi}[Q(s, a)] - gamma V(s'): the same model's reward without the episodes' actions
-                from_states += episode_sums(model, episodes, use_actions=False)[0].tolist()
-            # the reward of the demos the model learned from, per step, beside the policies' (sums / episode length)
             demos = ExpertData.load(expert_data_path(TRANSFER[env_id][0]), n_trajectories=TRANSFER[env_id][1], seed=seed)
-            demo_rewards = model.recover_reward(
-                demos.obs, demos.acts, demos.next_obs, demos.terminated, relative_to_absorbing=True
-            )
-            demo_reward = float(demo_rewards.mean())
-            record(dict(experiment="correlation", env=env_id, seed=seed, n_policies=len(policies),
-                        pearson=float(np.corrcoef(recovered, true)[0, 1]),
-                        pearson_states=float(np.corrcoef(from_states, true)[0, 1]), demo_reward_per_step=demo_reward,
-                        sums=dict(recovered=recovered, true=true, recovered_states=from_states),
-                        **iq_key("recovered")))  # fmt: skip
+            record(dict(experiment="correlation", env=env_id, seed=seed,
+                        **correlation_figures(model, env_id, policies, demos, seed), **iq_key("recovered")))  # fmt: skip
+
+
+def correlation_figures(model: IQLearn, env_id: str, policies: list[Any], demos: ExpertData, seed: int) -> dict[str, Any]:
+    """Pearson correlation of recovered and true episode sums over 5 episodes of each policy and of the random one."""
+    action_space = gym.make(env_id).action_space
+    action_space.seed(seed)
+    policies = [*policies, ScriptedPolicy(lambda _, space=action_space: space.sample())]
+    recovered, from_states, true = [], [], []
+    for i, policy in enumerate(policies):
+        episodes = ExpertData.collect(policy, gym.make(env_id), n_episodes=5, deterministic=False, seed=seed * 1000 + i)
+        r, t = episode_sums(model, episodes)
+        recovered += r.tolist()
+        true += t.tolist()
+        # r(s, s') = E_{a~pi}[Q(s, a)] - gamma V(s'): the same model's reward without the episodes' actions
+        from_states += episode_sums(model, episodes, use_actions=False)[0].tolist()
+    # the reward of the demos the model learned from, per step, beside the policies' (sums / episode length)
+    demo_rewards = model.recover_reward(demos.obs, demos.acts, demos.next_obs, demos.terminated, relative_to_absorbing=True)
+    return dict(n_policies=len(policies), pearson=float(np.corrcoef(recovered, true)[0, 1]),
+                pearson_states=float(np.corrcoef(from_states, true)[0, 1]), demo_reward_per_step=float(demo_rewards.mean()),
+                sums=dict(recovered=recovered, true=true, recovered_states=from_states))  # fmt: skip
+
+
+#: ``--model``, ``--policies``, ``--demos``, ``--label``: the correlation of a model trained elsewhere (a checkpoint of
+#: ``grid.py run --checkpoints``) over the checkpoints of another run, for envs where this script trains neither
+CORRELATION_SOURCE: dict[str, Any] = {}
+
+
+def correlation_of_given_model(seeds: list[int]) -> None:
+    source = CORRELATION_SOURCE
+    if len(ENVS) != 1 or len(seeds) != 1:
+        raise SystemExit("correlation --model: give one --env (the model's) and one --seeds (the demo draw's)")
+    env_id, seed = ENVS[0], seeds[0]
+    key = dict(model_source=source["label"], policy_source=source["policies_label"], **iq_key("recovered"))
+    if done("correlation", env=env_id, seed=seed, **key):
+        return
+    model = IQLearn.load(source["model"])
+    paths = sorted(source["policies"], key=_steps_of)
+    if not paths:
+        raise SystemExit(f"--policies: no model file among {source['policies_pattern']!r}")
+    policies: list[Any] = [POLICY_ALGOS[source["policy_algo"]].load(path) for path in paths]
+    demos = ExpertData.load(expert_data_path(source["demos"]), n_trajectories=source["n_demos"], seed=seed)
+    record(dict(experiment="correlation", env=env_id, seed=seed, policy_files=[p.name for p in paths],
+                **correlation_figures(model, env_id, policies, demos, seed), **key))  # fmt: skip
+
+
+def _steps_of(path: Path) -> tuple[int, str]:
+    """Checkpoint files in training order (``rl_model_25000_steps.zip`` before ``rl_model_100000_steps.zip``)."""
+    digits = [int(part) for part in path.stem.split("_") if part.isdigit()]
+    return (digits[-1] if digits else -1, path.name)
+
+
+#: ``--policy-algo``: the class that loads the ``--policies`` files
+POLICY_ALGOS: dict[str, Any] = {"sqil": SQIL, "iq": IQLearn, "sac": SAC, "ppo": PPO}
 
 
 # ------------------------------------------------------------------ state-only rewards in a maze
@@ -353,8 +389,34 @@ def main() -> None:
     parser.add_argument(
         "--iq-set", action="append", default=[], metavar="KEY=VALUE", help="transfer, correlation, loop: an IQ-Learn argument"
     )
+    parser.add_argument("--model", type=Path, help="correlation: a trained IQ-Learn model zip (instead of training one)")
+    parser.add_argument("--policies", help="correlation --model: a glob of the model zips whose episodes are scored")
+    parser.add_argument("--policy-algo", choices=sorted(POLICY_ALGOS), default="sqil", help="correlation --model: their class")
+    parser.add_argument("--demos", help="correlation --model: the demo file the model learned from (name or path)")
+    parser.add_argument("--n-demos", type=int, default=1, help="correlation --model: how many whole demos it drew")
+    parser.add_argument(
+        "--label", help="correlation --model: how the model was trained; where the policies come from (for the table)"
+    )
     args = parser.parse_args()
     ENVS[:] = args.env
+    if args.model is not None:
+        if args.experiment != "correlation" or not (args.policies and args.demos and args.label):
+            raise SystemExit("--model goes with correlation, --policies, --demos and --label")
+        if args.iq_set:
+            raise SystemExit("--iq-set trains a model: with --model, say how it was trained in --label")
+        if not args.model.is_file():
+            raise SystemExit(f"--model {args.model}: no such file")
+        label, _, policies_label = args.label.partition(";")
+        CORRELATION_SOURCE.update(
+            model=args.model,
+            policies=[Path(p) for p in glob.glob(args.policies)],
+            policies_pattern=args.policies,
+            policy_algo=args.policy_algo,
+            demos=args.demos,
+            n_demos=args.n_demos,
+            label=label.strip(),
+            policies_label=policies_label.strip() or args.policies,
+        )
     bad = [item for item in args.iq_set if "=" not in item or item.startswith("=")]
     if bad:
         raise SystemExit(f"--iq-set {bad[0]!r}: expected KEY=VALUE")

@@ -92,7 +92,8 @@ def _reward_setting(row: dict[str, Any]) -> str:
     """The IQ-Learn setting of a row that used recovered rewards (or of the model they came from), and their form:
     relative to the absorbing state's reward (the wrapper's default), or Eq. 11 as it is (rows recorded before the
     wrapper offered the first)."""
-    return _iq_setting(row) + ("" if row.get("relative_to_absorbing") else " (Eq. 11 as is)")
+    setting = row.get("model_source") or _iq_setting(row)  # a model trained elsewhere: how, in its own words
+    return setting + ("" if row.get("relative_to_absorbing") else " (Eq. 11 as is)")
 
 
 def transfer_table(rows: list[dict[str, Any]]) -> list[str]:
@@ -118,6 +119,11 @@ def transfer_table(rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def policies_of(row: dict[str, Any]) -> str:
+    """Where a correlation row's policies come from, when not from an RL run on the true reward of this script."""
+    return f" ({row['policy_source']})" if row.get("policy_source") else ""
+
+
 def correlation_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
     runs = [r for r in rows if r["experiment"] == "correlation"]
     if not runs:
@@ -139,7 +145,8 @@ def correlation_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
             # rows recorded before r(s, s') was measured have no such column
             states = [r["pearson_states"] for r in rs if "pearson_states" in r]
             from_states = f"{np.mean(states):.2f} ({len(states)} seeds)" if states else "-"
-            lines.append(f"| {env} | {setting} | {mean:.2f} ({per_seed}) | {from_states} | {rs[0]['n_policies']} x 5 "
+            policies = f"{rs[0]['n_policies']} x 5{policies_of(rs[0])}"
+            lines.append(f"| {env} | {setting} | {mean:.2f} ({per_seed}) | {from_states} | {policies} "
                          f"| {paper.get(env, '-')} |")  # fmt: skip
     import matplotlib
 

@@ -76,6 +76,15 @@ def test_correlation_table_keeps_iq_settings_apart(tmp_path):
     assert (tmp_path / "irl_correlation.png").exists()
 
 
+def test_a_model_trained_elsewhere_is_labelled_by_how_it_was_trained_and_where_its_policies_come_from(tmp_path):
+    sums = dict(recovered=[0.0, 1.0, 2.0], true=[0.0, 1.0, 3.0])
+    row = dict(experiment="correlation", env="Hopper-v5", seed=0, pearson=0.7, n_policies=13, sums=sums,
+               relative_to_absorbing=True, model_source="grid run", policy_source="SQIL checkpoints")  # fmt: skip
+    [line] = [line for line in irl_report.correlation_table([row], tmp_path) if line.startswith("| Hopper-v5")]
+    assert line.startswith("| Hopper-v5 | grid run | 0.70 (0.70) |")
+    assert "| 13 x 5 (SQIL checkpoints) | 0.99 |" in line
+
+
 def test_ablation_labels_name_what_the_defaults_resolved_to():
     resolved = dict(gamma=0.0, ent_coef=0.1, divergence="chi2")
     assert irl_report.setting_name([dict(variant="default", resolved=resolved)]) == "defaults (gamma 0, ent_coef 0.1, chi2)"
