@@ -187,7 +187,13 @@ class IQLearn(OffPolicyAlgorithm):
         state's own transitions in the objective (LS-IQ, Al-Hafez et al. 2023; see
         :func:`sb3_iq.iq.losses.with_absorbing_rows`). It is learned from the difference between expert and agent
         terminations, so it matters online; offline with a target network only the chi^2 term of the absorbing state's
-        own rows reaches it and it stays at 0, as ``"zero"``. None: ``"learned"`` online, where with ``"zero"`` an
+        own rows reaches it and it stays at 0, as ``"zero"``; under ``value_term="v0"`` or ``"v0_expert"`` the agent's
+        terminations reach it only through the chi^2 term, so a fall costs about what any transition off the demos
+        does. ``"bounds"``: the bounds of the value that the divergence's reward bound r_max implies, fixed by
+        source (LS-IQ's treatment of absorbing states): ``+r_max / (1 - gamma)`` after the expert's terminations,
+        ``-r_max / (1 - gamma)`` after the agent's, so that ending an episode the expert does not end costs the most
+        any transition can (chi^2 and TV only; rewards are recovered with V = 0 there, which keeps that cost in the
+        terminating transition's own reward). None: ``"learned"`` online, where with ``"zero"`` an
         agent on an env that ends episodes on failure can learn to end them at once, ``"zero"`` offline
     :param target_clip: clip the bootstrapped V(s') to ``[-target_clip, target_clip]`` (LS-IQ), or ``"auto"``:
         ``(r_max + alpha H_max) / (1 - gamma)`` with r_max the bound on the implicit reward that the divergence and
@@ -699,6 +705,12 @@ class IQLearn(OffPolicyAlgorithm):
             absorbing = next_values.new_tensor(self._soft_absorbing_value())
             next_values = th.where(terminated.bool(), absorbing.expand_as(next_values), next_values)
             terminated = th.zeros_like(terminated)
+        if self.terminal_value == "bounds":
+            # LS-IQ: the largest value after the expert's terminations, the smallest after the agent's
+            v_max = losses.reward_bound(self.divergence, self.alpha_chi, self._chi2_covers_agent()) / (1.0 - self.gamma)
+            absorbing = th.where(is_expert, v_max, -v_max).to(next_values.dtype)  # (2B,)
+            next_values = th.where(terminated.bool(), absorbing, next_values)
+            terminated = th.zeros_like(terminated)
         if terminal_value is not None:
             bootstrap = terminal_value if terminal_value_target is None else terminal_value_target
             if bound is not None:
@@ -882,7 +894,8 @@ class IQLearn(OffPolicyAlgorithm):
     def absorbing_reward(self) -> float:
         """The implicit reward ``(1 - gamma) V_a`` of the absorbing state after a termination, earned at every step
         there: with ``terminal_value="learned"`` the learned one; 0 otherwise (``"zero"``: V = 0 there; ``"soft"``: the
-        absorbing state's reward is 0, its value is the entropy's)."""
+        absorbing state's reward is 0, its value is the entropy's; ``"bounds"``: rewards are recovered with V = 0 there,
+        the fixed value by source being a device of training)."""
         if self.terminal_value != "learned":
             return 0.0
         value = self._terminal_value_for_rewards()

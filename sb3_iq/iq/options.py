@@ -54,8 +54,16 @@ def check_options(model: IQLearn) -> None:
         raise ValueError(
             f"gradient_penalty_inputs must be one of {GRADIENT_PENALTY_INPUTS}, got {model.gradient_penalty_inputs!r}"
         )
-    if model.terminal_value not in ("zero", "learned", "soft"):
-        raise ValueError(f"terminal_value must be 'zero', 'learned' or 'soft', got {model.terminal_value!r}")
+    if model.terminal_value not in ("zero", "learned", "soft", "bounds"):
+        raise ValueError(f"terminal_value must be 'zero', 'learned', 'soft' or 'bounds', got {model.terminal_value!r}")
+    if model.terminal_value == "bounds":
+        if model.gamma >= 1:
+            raise ValueError("terminal_value='bounds' is +-r_max / (1 - gamma): it needs gamma < 1")
+        if model.divergence not in ("chi2", "tv"):
+            raise ValueError(
+                f"terminal_value='bounds' needs a divergence that bounds the reward (chi2 or tv), got divergence="
+                f"{model.divergence!r}"
+            )
     if model.terminal_value == "soft" and model.gamma >= 1:
         raise ValueError("terminal_value='soft' is alpha H_max / (1 - gamma): it needs gamma < 1")
     if model.terminal_value == "learned" and model.gamma >= 1:

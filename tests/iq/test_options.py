@@ -94,6 +94,45 @@ def test_learned_terminal_value_replaces_zero_after_a_termination(cartpole_demos
     assert grad.item() != 0.0
 
 
+def test_bounds_terminal_value_is_the_largest_value_after_the_expert_s_terminations_and_the_smallest_after_the_agent_s(
+    cartpole_demos,
+):
+    model = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, terminal_value="bounds", target_clip="none",
+                    value_term="mixture", gamma=0.5, policy_kwargs=TINY)  # fmt: skip
+    # chi^2 on both sources online: r_max = 4 * 0.5 = 2, so V after a termination is +-2 / (1 - 0.5) = +-4
+    terms = objective_of(model)
+    # expert rows: 1 - 0.5 * 100 = -49 and 0.5 - 0.5 * 4 = -1.5; agent rows: 0 - 0.5 * 3 = -1.5 and -1 + 0.5 * 4 = 1
+    assert terms["reward_expert"].item() == pytest.approx((-49.0 - 1.5) / 2)
+    assert terms["reward_agent"].item() == pytest.approx((-1.5 + 1.0) / 2)
+    # the value term over the mixture: V(s) - gamma V(s') = 2 - 50, 1 - 2, 0.5 - 1.5, 0 + 2; no absorbing rows are added
+    assert terms["value_loss"].item() == pytest.approx((-48.0 - 1.0 - 1.0 + 2.0) / 4)
+    assert "terminal_value" not in terms and model.absorbing_reward() == 0.0
+
+
+@pytest.mark.parametrize("discrete", [True, False], ids=["soft_q", "sac"])
+def test_bounds_terminal_value_trains_online_and_recovers_rewards_with_zero_after_a_termination(discrete, cartpole_demos):
+    env_id = "CartPole-v1" if discrete else "InvertedPendulum-v5"
+    demos = cartpole_demos if discrete else random_demos(gym.make(env_id, max_episode_steps=50))
+    model = IQLearn("MlpPolicy", env_id, expert_data=demos, terminal_value="bounds", learning_starts=32, batch_size=8,
+                    policy_kwargs=TINY, seed=0)  # fmt: skip
+    model.learn(96)
+    assert np.isfinite(model.logger.name_to_value["train/loss"])
+    obs, acts, next_obs = demos.obs[:4], demos.acts[:4], demos.next_obs[:4]
+    ended = model.recover_reward(obs, acts, next_obs, np.ones(4, dtype=bool))
+    model.terminal_value = "zero"
+    np.testing.assert_allclose(ended, model.recover_reward(obs, acts, next_obs, np.ones(4, dtype=bool)))
+
+
+def test_bounds_terminal_value_needs_a_reward_bound_and_gamma_below_one(cartpole_demos):
+    kwargs = dict(expert_data=cartpole_demos, terminal_value="bounds")
+    with pytest.raises(ValueError, match="needs gamma < 1"):
+        IQLearn("MlpPolicy", "CartPole-v1", gamma=1.0, target_clip="none", **kwargs)
+    with pytest.raises(ValueError, match="divergence='js'"):
+        IQLearn("MlpPolicy", "CartPole-v1", divergence="js", target_clip="none", **kwargs)
+    with pytest.raises(ValueError, match="'bounds'"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, terminal_value="bound")
+
+
 @pytest.mark.parametrize("weight", [1.0, 0.25])
 def test_the_absorbing_chi2_weight_moves_the_absorbing_rewards_optimum(weight, cartpole_demos):
     # Only the agent's rows end (rows 2, 3), and the bootstrap after them is fixed, so V_a reaches the loss through the
@@ -224,7 +263,7 @@ def test_the_averaged_policy_acts_and_trails_the_trained_one(discrete, cartpole_
 
 
 def test_option_values_are_checked(cartpole_demos):
-    with pytest.raises(ValueError, match="terminal_value must be 'zero', 'learned' or 'soft'"):
+    with pytest.raises(ValueError, match="terminal_value must be 'zero', 'learned', 'soft' or 'bounds'"):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, terminal_value="one")
     with pytest.raises(ValueError, match="target_clip must be a number > 0"):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, target_clip=-1.0)
