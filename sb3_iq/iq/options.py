@@ -59,10 +59,10 @@ def check_options(model: IQLearn) -> None:
     if model.terminal_value == "bounds":
         if model.gamma >= 1:
             raise ValueError("terminal_value='bounds' is +-r_max / (1 - gamma): it needs gamma < 1")
-        if model.divergence not in ("chi2", "tv"):
+        if model.divergence not in losses.REWARD_BOUNDED_DIVERGENCES:
             raise ValueError(
-                f"terminal_value='bounds' needs a divergence that bounds the reward (chi2 or tv), got divergence="
-                f"{model.divergence!r}"
+                f"terminal_value='bounds' needs a divergence that bounds the reward {losses.REWARD_BOUNDED_DIVERGENCES},"
+                f" got divergence={model.divergence!r}"
             )
     if model.terminal_value == "soft" and model.gamma >= 1:
         raise ValueError("terminal_value='soft' is alpha H_max / (1 - gamma): it needs gamma < 1")
