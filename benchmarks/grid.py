@@ -24,7 +24,9 @@ Usage::
 ``--checkpoints DIR`` makes the long IQ-Learn and SQIL runs resumable within a run: each checkpoints itself every
 ``--checkpoint-every`` steps into a folder of its own under ``DIR`` (with its evaluation curve and training time so
 far), and the same command after a kill goes on from the newest checkpoint instead of starting over; the folder is
-removed once the run's row is written. A resumed online run goes on from the checkpoint's networks, optimisers, replay
+removed once the run's row is written (with ``--keep-checkpoints``, only its replay buffers and resume state are, and
+the model of every checkpoint and the final model stay: policies from random to trained, for
+``benchmarks/irl.py correlation --policies``). A resumed online run goes on from the checkpoint's networks, optimisers, replay
 buffer and random generators in a new episode (the env's state is not saved), so it is not step for step the run that
 was not stopped; its row lists the steps it resumed at (``resumed_at``).
 """
@@ -316,6 +318,8 @@ class Checkpointing:
     resumed_at: list[int] = dataclasses.field(default_factory=list)
     #: training seconds of the run's earlier, interrupted processes
     seconds_before: float = 0.0
+    #: keep every checkpoint's model zip and the final model in ``folder`` (a spread of policies for the reward reports)
+    keep_models: bool = False
 
 
 def run_folder(root: Path, cell: Cell, method: str, variant: str, seed: int, quick: bool) -> Path:
@@ -324,6 +328,16 @@ def run_folder(root: Path, cell: Cell, method: str, variant: str, seed: int, qui
     digest = hashlib.sha1(json.dumps(key, default=str).encode()).hexdigest()[:12]
     name = re.sub(r"[^\w.=+-]", "_", f"{cell.demos}_{cell.n_demos}_{method}_{variant}_seed{seed}")
     return root / f"{name}_{digest}"
+
+
+def finish_run_folder(folder: Path, keep_models: bool) -> None:
+    """Remove a finished run's checkpoints; with ``keep_models``, keep the model zips (a spread of policies from the
+    run's start to its end, for ``benchmarks/irl.py correlation``) and remove only the replay buffers and resume state."""
+    if not keep_models:
+        shutil.rmtree(folder, ignore_errors=True)
+        return
+    for path in folder.glob("*.pkl"):
+        path.unlink()
 
 
 def resumed_env_seed(seed: int, resumes: int) -> int:
@@ -372,6 +386,7 @@ def learn_resumably(
         algo_class=algo,
         extra_state=extra_state,
         on_resume=on_resume,
+        keep_models=checkpointing.keep_models,
     )
     assert isinstance(model, IQLearn)
     return model
@@ -469,6 +484,7 @@ def run_one(
     save_models: str | None = None,
     checkpoints: str | None = None,
     checkpoint_every: int = CHECKPOINT_EVERY,
+    keep_checkpoints: bool = False,
 ) -> dict[str, Any]:
     th.set_num_threads(1)
     budget = budget_of(cell, quick)
@@ -486,9 +502,13 @@ def run_one(
     if checkpoints is not None and method in ("iq", "sqil"):
         if holdout:
             raise ValueError("--checkpoints does not resume --holdout's checkpoint choice: use one or the other")
-        checkpointing = Checkpointing(run_folder(Path(checkpoints), cell, method, variant, seed, quick), checkpoint_every)
+        folder = run_folder(Path(checkpoints), cell, method, variant, seed, quick)
+        checkpointing = Checkpointing(folder, checkpoint_every, keep_models=keep_checkpoints)
     start = time.perf_counter()
     model = train(cell, method, settings, seed, budget, curve, every, selection, checkpointing)
+    if checkpointing is not None and checkpointing.keep_models:
+        # named like a checkpoint but without its state file: kept beside them, never resumed from
+        model.save(checkpointing.folder / f"rl_model_{model.num_timesteps}_steps.zip")
     train_seconds = time.perf_counter() - start + (checkpointing.seconds_before if checkpointing else 0.0)
     if save_models is not None and hasattr(model, "save"):
         model.save(Path(save_models) / f"{cell.demos}_{cell.n_demos}_{method}_{variant}_seed{seed}.zip")
@@ -626,6 +646,7 @@ def command_run(args: argparse.Namespace) -> None:
                 args.save_models,
                 args.checkpoints,
                 args.checkpoint_every,
+                args.keep_checkpoints,
             ): (cell, method, seed)
             for cell, method, seed in todo
         }
@@ -634,7 +655,9 @@ def command_run(args: argparse.Namespace) -> None:
             row = future.result()
             append_result(results, row)
             if args.checkpoints is not None:  # the row is written: the run's checkpoints are not needed any more
-                shutil.rmtree(run_folder(Path(args.checkpoints), cell, method, variant, seed, args.quick), ignore_errors=True)
+                finish_run_folder(
+                    run_folder(Path(args.checkpoints), cell, method, variant, seed, args.quick), args.keep_checkpoints
+                )
             bar.update(1)
             tqdm.write(
                 f"{cell.env_id} {cell.split} {cell.n_demos} demos {method}/{variant} seed {seed}: "
@@ -692,6 +715,11 @@ def main() -> None:
     run.add_argument(
         "--checkpoint-every", type=int, default=CHECKPOINT_EVERY, metavar="STEPS", help="steps between checkpoints"
     )
+    run.add_argument(
+        "--keep-checkpoints",
+        action="store_true",
+        help="with --checkpoints, keep a finished run's model checkpoints (not its replay buffers) in its folder",
+    )
     report = commands.add_parser("report", help="tables and plots from the results file")
     report.add_argument("--results", default=str(RESULTS))
     report.add_argument("--images", default=str(REPO / "docs" / "images"))
@@ -700,6 +728,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.command == "run" and args.checkpoints is not None and args.holdout:
         parser.error("--checkpoints and --holdout cannot be combined: the held-out checkpoint choice is not resumed")
+    if args.command == "run" and args.keep_checkpoints and args.checkpoints is None:
+        parser.error("--keep-checkpoints keeps the files of --checkpoints DIR: give --checkpoints too")
     if args.command == "list":
         command_list(args)
     elif args.command == "run":

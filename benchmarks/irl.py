@@ -275,14 +275,18 @@ def correlation(seeds: list[int]) -> None:
                         **correlation_figures(model, env_id, policies, demos, seed), **iq_key("recovered")))  # fmt: skip
 
 
-def correlation_figures(model: IQLearn, env_id: str, policies: list[Any], demos: ExpertData, seed: int) -> dict[str, Any]:
-    """Pearson correlation of recovered and true episode sums over 5 episodes of each policy and of the random one."""
+def correlation_figures(
+    model: IQLearn, env_id: str, policies: list[Any], demos: ExpertData, seed: int, deterministic: bool = False
+) -> dict[str, Any]:
+    """Pearson correlation of recovered and true episode sums over 5 episodes of each policy and of the random one
+    (the policies' actions sampled, or their modes with ``deterministic``; the random policy's are sampled either way)."""
     action_space = gym.make(env_id).action_space
     action_space.seed(seed)
     policies = [*policies, ScriptedPolicy(lambda _, space=action_space: space.sample())]
     recovered, from_states, true = [], [], []
     for i, policy in enumerate(policies):
-        episodes = ExpertData.collect(policy, gym.make(env_id), n_episodes=5, deterministic=False, seed=seed * 1000 + i)
+        env = gym.make(env_id)
+        episodes = ExpertData.collect(policy, env, n_episodes=5, deterministic=deterministic, seed=seed * 1000 + i)
         r, t = episode_sums(model, episodes)
         recovered += r.tolist()
         true += t.tolist()
@@ -305,7 +309,8 @@ def correlation_of_given_model(seeds: list[int]) -> None:
     if len(ENVS) != 1 or len(seeds) != 1:
         raise SystemExit("correlation --model: give one --env (the model's) and one --seeds (the demo draw's)")
     env_id, seed = ENVS[0], seeds[0]
-    key = dict(model_source=source["label"], policy_source=source["policies_label"], **iq_key("recovered"))
+    policy_source = source["policies_label"] + (", deterministic actions" if source["deterministic"] else "")
+    key = dict(model_source=source["label"], policy_source=policy_source, **iq_key("recovered"))
     if done("correlation", env=env_id, seed=seed, **key):
         return
     model = IQLearn.load(source["model"])
@@ -314,8 +319,9 @@ def correlation_of_given_model(seeds: list[int]) -> None:
         raise SystemExit(f"--policies: no model file among {source['policies_pattern']!r}")
     policies: list[Any] = [POLICY_ALGOS[source["policy_algo"]].load(path) for path in paths]
     demos = ExpertData.load(expert_data_path(source["demos"]), n_trajectories=source["n_demos"], seed=seed)
+    figures = correlation_figures(model, env_id, policies, demos, seed, deterministic=source["deterministic"])
     record(dict(experiment="correlation", env=env_id, seed=seed, policy_files=[p.name for p in paths],
-                **correlation_figures(model, env_id, policies, demos, seed), **key))  # fmt: skip
+                deterministic=source["deterministic"], **figures, **key))  # fmt: skip
 
 
 def _steps_of(path: Path) -> tuple[int, str]:
@@ -395,10 +401,17 @@ def main() -> None:
     parser.add_argument("--demos", help="correlation --model: the demo file the model learned from (name or path)")
     parser.add_argument("--n-demos", type=int, default=1, help="correlation --model: how many whole demos it drew")
     parser.add_argument(
+        "--deterministic",
+        action="store_true",
+        help="correlation --model: score episodes of the policies' deterministic actions (default: sampled)",
+    )
+    parser.add_argument(
         "--label", help="correlation --model: how the model was trained; where the policies come from (for the table)"
     )
     args = parser.parse_args()
     ENVS[:] = args.env
+    if args.deterministic and args.model is None:
+        raise SystemExit("--deterministic goes with correlation --model")
     if args.model is not None:
         if args.experiment != "correlation" or not (args.policies and args.demos and args.label):
             raise SystemExit("--model goes with correlation, --policies, --demos and --label")
@@ -416,6 +429,7 @@ def main() -> None:
             n_demos=args.n_demos,
             label=label.strip(),
             policies_label=policies_label.strip() or args.policies,
+            deterministic=args.deterministic,
         )
     bad = [item for item in args.iq_set if "=" not in item or item.startswith("=")]
     if bad:

@@ -185,3 +185,22 @@ def test_the_grid_removes_a_run_s_checkpoints_once_its_row_is_written(tmp_path):
     (row,) = [json.loads(line) for line in results.read_text().splitlines()]
     assert row["resumed_at"] == [] and row["curve"][-1][0] == row["budget_run"]
     assert checkpoints.is_dir() and not any(checkpoints.iterdir())
+
+
+def test_keep_checkpoints_keeps_the_models_of_a_finished_run_and_not_its_buffers(tmp_path):
+    results, checkpoints = tmp_path / "grid.jsonl", tmp_path / "checkpoints"
+    grid("run", "online-report", "--quick", "--env", "Pendulum-v1", "--methods", "iq", "--seeds", "0", "--results",
+         str(results), "--checkpoints", str(checkpoints), "--checkpoint-every", "100", "--keep-checkpoints")  # fmt: skip
+    (row,) = [json.loads(line) for line in results.read_text().splitlines()]
+    (folder,) = checkpoints.iterdir()
+    steps = sorted(int(path.name.split("_")[2]) for path in folder.iterdir())
+    assert all(path.suffix == ".zip" for path in folder.iterdir())
+    assert steps[-1] == row["budget_run"] and len(steps) >= 2  # every checkpoint's model, then the final one
+
+
+def test_keep_checkpoints_without_checkpoints_is_refused():
+    result = subprocess.run(
+        [sys.executable, "grid.py", "run", "online-report", "--quick", "--keep-checkpoints"],
+        cwd=REPO / "benchmarks", capture_output=True, text=True,
+    )  # fmt: skip
+    assert result.returncode == 2 and "give --checkpoints too" in result.stderr

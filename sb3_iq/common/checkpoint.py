@@ -84,12 +84,14 @@ class ResumableCheckpointCallback(BaseCallback):
 
     Steps are env steps online and gradient steps offline (``num_timesteps``), whatever the number of envs. A checkpoint
     is not taken when a parameter is NaN or infinite, so the last one on disk stays a good one. Only the newest ``keep``
-    checkpoints are kept: replay buffers are large.
+    checkpoints are kept: replay buffers are large. With ``keep_models``, the older checkpoints' model zips stay (a spread
+    of policies over training, to score a learned reward on, say) and only their replay buffers and state files go.
 
     :param save_freq: steps between checkpoints
     :param save_path: the folder of the checkpoints
     :param name_prefix: file name prefix (RL Zoo's checkpoints are named ``rl_model_<N>_steps.zip`` too)
     :param keep: how many checkpoints to keep (>= 1)
+    :param keep_models: keep the model zip of every checkpoint, not only of the newest ``keep``
     :param verbose: 1 prints a line per checkpoint
     :param extra_state: called at each checkpoint; what it returns (anything that pickles) is saved with it and given
         back by :func:`load_checkpoint` as ``model.checkpoint_extra_state``
@@ -103,6 +105,7 @@ class ResumableCheckpointCallback(BaseCallback):
         keep: int = 2,
         verbose: int = 0,
         extra_state: Callable[[], Any] | None = None,
+        keep_models: bool = False,
     ):
         super().__init__(verbose)
         if save_freq < 1 or keep < 1:
@@ -111,6 +114,7 @@ class ResumableCheckpointCallback(BaseCallback):
         self.save_path = Path(save_path)
         self.name_prefix = name_prefix
         self.keep = keep
+        self.keep_models = keep_models
         self.extra_state = extra_state
         self._last_saved_at = -1
 
@@ -179,8 +183,10 @@ class ResumableCheckpointCallback(BaseCallback):
     def _remove_old(self) -> None:
         found = sorted(complete_checkpoints(self.save_path, self.name_prefix))
         for steps, _ in found[: max(0, len(found) - self.keep)]:
-            for path in self.paths(steps).values():
-                path.unlink(missing_ok=True)
+            for name, path in self.paths(steps).items():
+                # without its state file a kept zip is no longer a complete checkpoint: it is never resumed from
+                if not (self.keep_models and name == "model"):
+                    path.unlink(missing_ok=True)
 
 
 def checkpoint_files(model_path: str | Path) -> dict[str, Path]:
@@ -299,6 +305,7 @@ def learn_with_checkpoints(
     algo_class: type[BaseAlgorithm] | None = None,
     extra_state: Callable[[], Any] | None = None,
     on_resume: Callable[[BaseAlgorithm], None] | None = None,
+    keep_models: bool = False,
     **learn_kwargs: Any,
 ) -> BaseAlgorithm:
     """Train to ``total_timesteps``, checkpointing every ``save_freq`` steps; run it again after a kill and it goes on.
@@ -317,10 +324,13 @@ def learn_with_checkpoints(
     :param extra_state: saved with each checkpoint (see :class:`ResumableCheckpointCallback`)
     :param on_resume: called with the model loaded from a checkpoint, before it trains on (to restore the state of
         your own callbacks from ``model.checkpoint_extra_state``)
+    :param keep_models: keep every checkpoint's model zip (see :class:`ResumableCheckpointCallback`)
     :param learn_kwargs: more arguments of ``learn`` (``log_interval``, ``tb_log_name``, ``progress_bar``)
     :return: the trained model
     """
-    checkpoints = ResumableCheckpointCallback(save_freq, save_path, keep=keep, extra_state=extra_state)
+    checkpoints = ResumableCheckpointCallback(
+        save_freq, save_path, keep=keep, extra_state=extra_state, keep_models=keep_models
+    )
     latest = latest_checkpoint(save_path)
     callbacks: list[BaseCallback] = [checkpoints]
     if callback is not None:

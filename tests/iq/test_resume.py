@@ -154,3 +154,19 @@ def test_a_resumed_run_does_not_save_again_the_checkpoint_it_started_from(cartpo
     assert saves == [] and [step for step, _ in complete_checkpoints(tmp_path)] == [50, 100]
     resumed.learn(20, callback=callback, reset_num_timesteps=False)
     assert saves == [150]
+
+
+def test_keep_models_keeps_every_checkpoint_s_model_and_resumes_from_the_newest_whole_one(cartpole_demos, tmp_path):
+    model = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=False, batch_size=8, policy_kwargs=TINY)
+    model.learn(150, callback=ResumableCheckpointCallback(save_freq=50, save_path=tmp_path, keep=1, keep_models=True))
+    assert sorted(os.listdir(tmp_path)) == [
+        "rl_model_100_steps.zip",
+        "rl_model_150_steps.zip",
+        "rl_model_50_steps.zip",
+        "rl_model_state_150_steps.pkl",
+    ]
+    # the older zips are policies to score, not checkpoints: only the newest one with its state is resumed from
+    assert [step for step, _ in complete_checkpoints(tmp_path)] == [150]
+    assert load_checkpoint(tmp_path).num_timesteps == 150
+    kept = IQLearn.load(tmp_path / "rl_model_50_steps.zip")
+    assert kept.num_timesteps == 50

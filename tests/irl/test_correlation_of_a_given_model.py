@@ -50,6 +50,10 @@ def test_a_given_model_is_scored_over_the_given_checkpoints_and_the_random_polic
     assert -1.0 <= row["pearson"] <= 1.0
     run(irl, monkeypatch, *args)  # the row is there: nothing is added
     assert len(irl.RESULTS.read_text().splitlines()) == 1
+    run(irl, monkeypatch, *args, "--deterministic")  # the same policies' modes: a row of its own
+    stochastic, deterministic = [json.loads(line) for line in irl.RESULTS.read_text().splitlines()]
+    assert deterministic["policy_source"] == "PPO checkpoints, deterministic actions" and deterministic["deterministic"]
+    assert not stochastic["deterministic"] and deterministic["sums"]["true"] != stochastic["sums"]["true"]
 
 
 def test_a_missing_model_file_or_a_model_without_its_policies_is_refused(tmp_path, monkeypatch, irl):
@@ -58,5 +62,7 @@ def test_a_missing_model_file_or_a_model_without_its_policies_is_refused(tmp_pat
         run(irl, monkeypatch, *base, "--policies", "x", "--demos", "d", "--label", "l")
     with pytest.raises(SystemExit, match="--policies, --demos and --label"):
         run(irl, monkeypatch, *base)
+    with pytest.raises(SystemExit, match="--deterministic goes with correlation --model"):
+        run(irl, monkeypatch, "correlation", "--env", "CartPole-v1", "--deterministic")
     with pytest.raises(SystemExit, match="--iq-set"):
         run(irl, monkeypatch, *base, "--policies", "x", "--demos", "d", "--label", "l", "--iq-set", "gamma=0.9")
