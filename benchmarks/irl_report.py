@@ -138,8 +138,10 @@ def correlation_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
     for r in runs:
         by_env[r["env"]].append(r)
     for env, env_rows in sorted(by_env.items()):
-        for setting in sorted({_reward_setting(r) for r in env_rows}, key=lambda name: (not name.startswith("default"), name)):
-            rs = [r for r in env_rows if _reward_setting(r) == setting]
+        # one line per model setting and spread of policies (the same model over other policies is another row)
+        groups = {(_reward_setting(r), r.get("policy_source", "")) for r in env_rows}
+        for setting, source in sorted(groups, key=lambda group: (not group[0].startswith("default"), group)):
+            rs = [r for r in env_rows if _reward_setting(r) == setting and r.get("policy_source", "") == source]
             per_seed = ", ".join(f"{r['pearson']:.2f}" for r in sorted(rs, key=lambda r: r["seed"]))
             mean = np.mean([r["pearson"] for r in rs])
             # rows recorded before r(s, s') was measured have no such column

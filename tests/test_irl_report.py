@@ -85,6 +85,17 @@ def test_a_model_trained_elsewhere_is_labelled_by_how_it_was_trained_and_where_i
     assert "| 13 x 5 (SQIL checkpoints) | 0.99 |" in line
 
 
+def test_the_same_model_over_other_policies_is_a_row_of_its_own_not_a_second_seed(tmp_path):
+    sums = dict(recovered=[0.0, 1.0, 2.0], true=[0.0, 1.0, 3.0])
+    row = dict(experiment="correlation", env="Hopper-v5", seed=0, pearson=0.7, n_policies=13, sums=sums,
+               relative_to_absorbing=True, model_source="grid run", policy_source="SQIL checkpoints")  # fmt: skip
+    modes = dict(row, pearson=-0.5, policy_source="SQIL checkpoints, deterministic actions")
+    lines = [line for line in irl_report.correlation_table([row, modes], tmp_path) if line.startswith("| Hopper-v5")]
+    assert len(lines) == 2
+    assert any("| 0.70 (0.70) |" in line and "(SQIL checkpoints) |" in line for line in lines)
+    assert any("| -0.50 (-0.50) |" in line and "deterministic actions) |" in line for line in lines)
+
+
 def test_ablation_labels_name_what_the_defaults_resolved_to():
     resolved = dict(gamma=0.0, ent_coef=0.1, divergence="chi2")
     assert irl_report.setting_name([dict(variant="default", resolved=resolved)]) == "defaults (gamma 0, ent_coef 0.1, chi2)"
