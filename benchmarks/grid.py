@@ -485,8 +485,9 @@ def run_one(
     checkpoints: str | None = None,
     checkpoint_every: int = CHECKPOINT_EVERY,
     keep_checkpoints: bool = False,
+    num_threads: int = 1,
 ) -> dict[str, Any]:
-    th.set_num_threads(1)
+    th.set_num_threads(num_threads)
     budget = budget_of(cell, quick)
     every = max(budget // 2, 1) if quick else cell.eval_every
     curve = Curve(cell.env_id, seed, 2 if quick else CURVE_EPISODES)
@@ -647,6 +648,7 @@ def command_run(args: argparse.Namespace) -> None:
                 args.checkpoints,
                 args.checkpoint_every,
                 args.keep_checkpoints,
+                args.num_threads,
             ): (cell, method, seed)
             for cell, method, seed in todo
         }
@@ -698,6 +700,13 @@ def main() -> None:
     run.add_argument("--variant", default=None, help="name of the overrides in the tables (default: the overrides)")
     run.add_argument("--jobs", type=int, default=1, help="runs in parallel, one core each")
     run.add_argument(
+        "--num-threads",
+        type=int,
+        default=1,
+        metavar="N",
+        help="torch threads of each run (default 1, the fastest for small networks when every core has a run)",
+    )
+    run.add_argument(
         "--holdout",
         action="store_true",
         help=f"keep {HOLDOUT_FRACTION:.0%}% of the demo transitions out of training and score the checkpoint with the best "
@@ -728,6 +737,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.command == "run" and args.checkpoints is not None and args.holdout:
         parser.error("--checkpoints and --holdout cannot be combined: the held-out checkpoint choice is not resumed")
+    if args.command == "run" and args.num_threads < 1:
+        parser.error(f"--num-threads must be at least 1, got {args.num_threads}")
     if args.command == "run" and args.keep_checkpoints and args.checkpoints is None:
         parser.error("--keep-checkpoints keeps the files of --checkpoints DIR: give --checkpoints too")
     if args.command == "list":

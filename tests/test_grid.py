@@ -204,3 +204,19 @@ def test_keep_checkpoints_without_checkpoints_is_refused():
         cwd=REPO / "benchmarks", capture_output=True, text=True,
     )  # fmt: skip
     assert result.returncode == 2 and "give --checkpoints too" in result.stderr
+
+
+def test_num_threads_sets_the_torch_threads_of_a_run_and_its_row_says_so(tmp_path):
+    results = tmp_path / "grid.jsonl"
+    grid("run", "online-report", "--quick", "--env", "Pendulum-v1", "--methods", "iq", "--seeds", "0",
+         "--results", str(results), "--num-threads", "2")  # fmt: skip
+    (row,) = [json.loads(line) for line in results.read_text().splitlines()]
+    assert row["machine"].endswith("torch threads 2")
+
+
+def test_num_threads_below_one_is_refused():
+    result = subprocess.run(
+        [sys.executable, "grid.py", "run", "online-report", "--quick", "--num-threads", "0"],
+        cwd=REPO / "benchmarks", capture_output=True, text=True,
+    )  # fmt: skip
+    assert result.returncode == 2 and "--num-threads must be at least 1, got 0" in result.stderr
