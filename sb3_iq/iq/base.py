@@ -193,8 +193,10 @@ class IQLearn(OffPolicyAlgorithm):
         source (LS-IQ's treatment of absorbing states): ``+r_max / (1 - gamma)`` after the expert's terminations,
         ``-r_max / (1 - gamma)`` after the agent's, so that ending an episode the expert does not end costs the most
         any transition can (chi^2 and TV only; rewards are recovered with V = 0 there, which keeps that cost in the
-        terminating transition's own reward). None: ``"learned"`` online, where with ``"zero"`` an
-        agent on an env that ends episodes on failure can learn to end them at once, ``"zero"`` offline
+        terminating transition's own reward). It takes the expert's terminations for wanted ones (a goal): on demos
+        whose episodes end in a failure the expert did not mean (a fall), it makes that failure the place to reach.
+        None: ``"learned"`` online, where with ``"zero"`` an agent on an env that ends episodes on failure can learn to
+        end them at once, ``"zero"`` offline
     :param target_clip: clip the bootstrapped V(s') to ``[-target_clip, target_clip]`` (LS-IQ), or ``"auto"``:
         ``(r_max + alpha H_max) / (1 - gamma)`` with r_max the bound on the implicit reward that the divergence and
         its regulariser imply (chi^2 and TV only, :func:`sb3_iq.iq.losses.reward_bound`); ``"none"``: no clip.
