@@ -4,7 +4,9 @@ For a model (a saved zip, or a checkpoint of ``grid.py run --checkpoints``) and 
 the mean implicit reward per step (Eq. 11, ``model.recover_reward``) on the run's own demos (drawn as the grid draws
 them: ``n`` whole trajectories chosen by ``seed``), on the file's other demos, and on the agent's latest transitions
 when a replay buffer is given; how closely the greedy policy reproduces the actions of the run's demos; and a few
-episodes of the greedy policy. A reward that is high on the run's demos only marks those trajectories, not the task::
+episodes of the greedy policy; how many of the run's demos end in a termination (a goal, or on envs that end an
+episode on failure a fall of the expert's, which ``terminal_value`` "learned" and "bounds" take for a wanted end). A
+reward that is high on the run's demos only marks those trajectories, not the task::
 
     python benchmarks/demo_rewards.py MODEL.zip --demos LunarLanderContinuous-v3 --n 1 --seed 0 \\
         [--replay-buffer rl_model_replay_buffer_75000_steps.pkl] [--episodes 4] [--results FILE.jsonl]
@@ -112,7 +114,10 @@ def main() -> None:
     )
     figures.update(reward_own_demos=float(own_rewards.mean()), reward_other_demos=float(other_rewards.mean()))
     print(reward_line(f"the run's {args.n} demos", own_rewards))
-    print(f"  {action_agreement(model, own)}")
+    # A demo that ends in a termination marks what follows as the expert's: a goal, or a fall the expert did not mean
+    own_ends = int(own.terminated.sum())
+    figures["own_demos_terminated"] = own_ends
+    print(f"  {own_ends} of them end in a termination; {action_agreement(model, own)}")
     print(reward_line(f"the file's {int((~is_own).sum())} other demos", other_rewards))
     figures.update(q_first_states=first_state_q(model, own))
     bound = 2 * float(model.alpha_chi) / (1 - model.gamma) if model.divergence == "chi2" else None

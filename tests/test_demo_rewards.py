@@ -36,6 +36,8 @@ def test_the_run_s_demos_are_told_apart_from_the_file_s_others(tmp_path):
     expected = model.recover_reward(demos.obs, demos.acts, demos.next_obs, demos.terminated).mean()
     assert abs(float(own[2]) - expected) < 1e-3
     assert re.search(r"accuracy \d\.\d{3}", result.stdout) and "episode 0: return" in result.stdout
+    ends = re.search(r"(\d+) of them end in a termination", result.stdout)
+    assert ends and int(ends[1]) == int(demos.terminated.sum()), result.stdout
 
 
 def test_the_agent_s_terminations_are_scored_from_its_replay_buffer(tmp_path):
@@ -88,3 +90,22 @@ def test_the_steps_before_a_termination_stay_in_its_episode(monkeypatch):
         "reward_terminating": 6.0,  # (3 + 9) / 2
         "reward_before_termination": 4.0,  # steps 0-2 and 6-8
     }
+
+
+def test_the_run_s_demos_that_end_in_a_termination_are_counted(tmp_path):
+    # Acrobot's demos end at the goal, a termination; CartPole's above end by the time limit
+    demos = ExpertData.load(expert_data_path("Acrobot-v1_ppo"), n_trajectories=3, seed=0)
+    assert 0 < int(demos.terminated.sum()) <= 3
+    model = IQLearn("MlpPolicy", "Acrobot-v1", expert_data=demos, online=False, seed=0)
+    model.learn(200)
+    model.save(tmp_path / "model.zip")
+    results = tmp_path / "figures.jsonl"
+    result = subprocess.run(
+        [sys.executable, "benchmarks/demo_rewards.py", str(tmp_path / "model.zip"), "--demos", "Acrobot-v1_ppo",
+         "--n", "3", "--seed", "0", "--episodes", "1", "--results", str(results)],
+        cwd=REPO, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr[-3000:]
+    (row,) = [json.loads(line) for line in results.read_text().splitlines()]
+    assert row["own_demos_terminated"] == int(demos.terminated.sum())
+    assert f"{row['own_demos_terminated']} of them end in a termination" in result.stdout
