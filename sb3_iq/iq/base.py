@@ -195,6 +195,9 @@ class IQLearn(OffPolicyAlgorithm):
         any transition can (chi^2 and TV only; rewards are recovered with V = 0 there, which keeps that cost in the
         terminating transition's own reward). It takes the expert's terminations for wanted ones (a goal): on demos
         whose episodes end in a failure the expert did not mean (a fall), it makes that failure the place to reach.
+        ``"failure"``: ``-r_max / (1 - gamma)`` after every termination, the expert's and the agent's alike, for envs
+        that end an episode only on failure (a fall); it differs from ``"bounds"`` only where the demos end in a
+        termination, and there it makes the expert's fall the costliest place to be rather than the one to reach.
         None: ``"learned"`` online, where with ``"zero"`` an agent on an env that ends episodes on failure can learn to
         end them at once, ``"zero"`` offline
     :param target_clip: clip the bootstrapped V(s') to ``[-target_clip, target_clip]`` (LS-IQ), or ``"auto"``:
@@ -707,10 +710,12 @@ class IQLearn(OffPolicyAlgorithm):
             absorbing = next_values.new_tensor(self._soft_absorbing_value())
             next_values = th.where(terminated.bool(), absorbing.expand_as(next_values), next_values)
             terminated = th.zeros_like(terminated)
-        if self.terminal_value == "bounds":
-            # LS-IQ: the largest value after the expert's terminations, the smallest after the agent's
+        if self.terminal_value in ("bounds", "failure"):
+            # bounds (LS-IQ): the largest value after the expert's terminations, the smallest after the agent's;
+            # failure: the smallest after every termination, the expert's falls included
             v_max = losses.reward_bound(self.divergence, self.alpha_chi, self._chi2_covers_agent()) / (1.0 - self.gamma)
-            absorbing = th.where(is_expert, v_max, -v_max).to(next_values.dtype)  # (2B,)
+            after_expert = v_max if self.terminal_value == "bounds" else -v_max
+            absorbing = th.where(is_expert, after_expert, -v_max).to(next_values.dtype)  # (2B,)
             next_values = th.where(terminated.bool(), absorbing, next_values)
             terminated = th.zeros_like(terminated)
         if terminal_value is not None:
@@ -896,7 +901,7 @@ class IQLearn(OffPolicyAlgorithm):
     def absorbing_reward(self) -> float:
         """The implicit reward ``(1 - gamma) V_a`` of the absorbing state after a termination, earned at every step
         there: with ``terminal_value="learned"`` the learned one; 0 otherwise (``"zero"``: V = 0 there; ``"soft"``: the
-        absorbing state's reward is 0, its value is the entropy's; ``"bounds"``: rewards are recovered with V = 0 there,
+        absorbing state's reward is 0, its value is the entropy's; ``"bounds"`` and ``"failure"``: rewards are recovered with V = 0 there,
         the fixed value by source being a device of training)."""
         if self.terminal_value != "learned":
             return 0.0

@@ -54,14 +54,19 @@ def check_options(model: IQLearn) -> None:
         raise ValueError(
             f"gradient_penalty_inputs must be one of {GRADIENT_PENALTY_INPUTS}, got {model.gradient_penalty_inputs!r}"
         )
-    if model.terminal_value not in ("zero", "learned", "soft", "bounds"):
-        raise ValueError(f"terminal_value must be 'zero', 'learned', 'soft' or 'bounds', got {model.terminal_value!r}")
-    if model.terminal_value == "bounds":
+    if model.terminal_value not in ("zero", "learned", "soft", "bounds", "failure"):
+        raise ValueError(
+            f"terminal_value must be 'zero', 'learned', 'soft', 'bounds' or 'failure', got {model.terminal_value!r}"
+        )
+    if model.terminal_value in ("bounds", "failure"):
         if model.gamma >= 1:
-            raise ValueError("terminal_value='bounds' is +-r_max / (1 - gamma): it needs gamma < 1")
+            raise ValueError(
+                f"terminal_value={model.terminal_value!r} fixes V after a termination at +-r_max / (1 - gamma): it needs gamma < 1"
+            )
         if model.divergence not in losses.REWARD_BOUNDED_DIVERGENCES:
             raise ValueError(
-                f"terminal_value='bounds' needs a divergence that bounds the reward {losses.REWARD_BOUNDED_DIVERGENCES},"
+                f"terminal_value={model.terminal_value!r} needs a divergence that bounds the reward"
+                f" {losses.REWARD_BOUNDED_DIVERGENCES},"
                 f" got divergence={model.divergence!r}"
             )
     if model.terminal_value == "soft" and model.gamma >= 1:

@@ -109,12 +109,39 @@ def test_bounds_terminal_value_is_the_largest_value_after_the_expert_s_terminati
     assert "terminal_value" not in terms and model.absorbing_reward() == 0.0
 
 
+def test_failure_terminal_value_is_the_smallest_value_after_every_termination(cartpole_demos):
+    model = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, terminal_value="failure", target_clip="none",
+                    value_term="mixture", gamma=0.5, policy_kwargs=TINY)  # fmt: skip
+    # as above, V = -4 after a termination, now the expert's (row 1) too: 0.5 - 0.5 * (-4) = 2.5
+    terms = objective_of(model)
+    assert terms["reward_expert"].item() == pytest.approx((-49.0 + 2.5) / 2)
+    assert terms["reward_agent"].item() == pytest.approx((-1.5 + 1.0) / 2)
+    # V(s) - gamma V(s') = 2 - 50, 1 + 2, 0.5 - 1.5, 0 + 2
+    assert terms["value_loss"].item() == pytest.approx((-48.0 + 3.0 - 1.0 + 2.0) / 4)
+    assert "terminal_value" not in terms and model.absorbing_reward() == 0.0
+
+
+def test_failure_and_bounds_terminal_values_agree_where_the_demos_end_in_no_termination(cartpole_demos):
+    q_sa, values, next_values = t(1.0, 0.5, 0.0, -1.0), t(2.0, 1.0, 0.5, 0.0), t(100.0, -50.0, 3.0, 1.0)
+    batch = _Batch(th.zeros(4, 4), th.zeros(4, 1), th.zeros(4, 4), t(0.0, 0.0, 1.0, 1.0), n_expert=2)  # agent rows end
+    terms = {}
+    for terminal_value in ("bounds", "failure"):
+        model = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, terminal_value=terminal_value,
+                        target_clip="none", value_term="mixture", gamma=0.5, policy_kwargs=TINY)  # fmt: skip
+        terms[terminal_value] = model._critic_objective(q_sa, values, next_values, batch, None)
+    for name, value in terms["bounds"].items():
+        assert terms["failure"][name].item() == pytest.approx(value.item()), name
+
+
+@pytest.mark.parametrize("terminal_value", ["bounds", "failure"])
 @pytest.mark.parametrize("discrete", [True, False], ids=["soft_q", "sac"])
-def test_bounds_terminal_value_trains_online_and_recovers_rewards_with_zero_after_a_termination(discrete, cartpole_demos):
+def test_bounds_terminal_value_trains_online_and_recovers_rewards_with_zero_after_a_termination(
+    discrete, terminal_value, cartpole_demos
+):
     env_id = "CartPole-v1" if discrete else "InvertedPendulum-v5"
     demos = cartpole_demos if discrete else random_demos(gym.make(env_id, max_episode_steps=50))
-    model = IQLearn("MlpPolicy", env_id, expert_data=demos, terminal_value="bounds", learning_starts=32, batch_size=8,
-                    policy_kwargs=TINY, seed=0)  # fmt: skip
+    model = IQLearn("MlpPolicy", env_id, expert_data=demos, terminal_value=terminal_value, learning_starts=32,
+                    batch_size=8, policy_kwargs=TINY, seed=0)  # fmt: skip
     model.learn(96)
     assert np.isfinite(model.logger.name_to_value["train/loss"])
     obs, acts, next_obs = demos.obs[:4], demos.acts[:4], demos.next_obs[:4]
@@ -123,8 +150,9 @@ def test_bounds_terminal_value_trains_online_and_recovers_rewards_with_zero_afte
     np.testing.assert_allclose(ended, model.recover_reward(obs, acts, next_obs, np.ones(4, dtype=bool)))
 
 
-def test_bounds_terminal_value_needs_a_reward_bound_and_gamma_below_one(cartpole_demos):
-    kwargs = dict(expert_data=cartpole_demos, terminal_value="bounds")
+@pytest.mark.parametrize("terminal_value", ["bounds", "failure"])
+def test_bounds_terminal_value_needs_a_reward_bound_and_gamma_below_one(terminal_value, cartpole_demos):
+    kwargs = dict(expert_data=cartpole_demos, terminal_value=terminal_value)
     with pytest.raises(ValueError, match="needs gamma < 1"):
         IQLearn("MlpPolicy", "CartPole-v1", gamma=1.0, target_clip="none", **kwargs)
     with pytest.raises(ValueError, match="divergence='js'"):
@@ -263,7 +291,7 @@ def test_the_averaged_policy_acts_and_trails_the_trained_one(discrete, cartpole_
 
 
 def test_option_values_are_checked(cartpole_demos):
-    with pytest.raises(ValueError, match="terminal_value must be 'zero', 'learned', 'soft' or 'bounds'"):
+    with pytest.raises(ValueError, match="terminal_value must be 'zero', 'learned', 'soft', 'bounds' or 'failure'"):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, terminal_value="one")
     with pytest.raises(ValueError, match="target_clip must be a number > 0"):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, target_clip=-1.0)
