@@ -901,8 +901,8 @@ class IQLearn(OffPolicyAlgorithm):
     def absorbing_reward(self) -> float:
         """The implicit reward ``(1 - gamma) V_a`` of the absorbing state after a termination, earned at every step
         there: with ``terminal_value="learned"`` the learned one; 0 otherwise (``"zero"``: V = 0 there; ``"soft"``: the
-        absorbing state's reward is 0, its value is the entropy's; ``"bounds"`` and ``"failure"``: rewards are recovered with V = 0 there,
-        the fixed value by source being a device of training)."""
+        absorbing state's reward is 0, its value is the entropy's; ``"bounds"`` and ``"failure"``: rewards are
+        recovered with V = 0 there, the fixed values being a device of training)."""
         if self.terminal_value != "learned":
             return 0.0
         value = self._terminal_value_for_rewards()

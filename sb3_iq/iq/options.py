@@ -61,7 +61,8 @@ def check_options(model: IQLearn) -> None:
     if model.terminal_value in ("bounds", "failure"):
         if model.gamma >= 1:
             raise ValueError(
-                f"terminal_value={model.terminal_value!r} fixes V after a termination at +-r_max / (1 - gamma): it needs gamma < 1"
+                f"terminal_value={model.terminal_value!r} fixes V after a termination at +-r_max / (1 - gamma):"
+                " it needs gamma < 1"
             )
         if model.divergence not in losses.REWARD_BOUNDED_DIVERGENCES:
             raise ValueError(
