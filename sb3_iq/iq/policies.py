@@ -5,8 +5,8 @@
   ``deterministic=False`` and greedy otherwise. There is no epsilon-greedy exploration: the entropy
   temperature alpha is the exploration.
 - Continuous actions: SB3's SAC policy (squashed Gaussian actor, ``n_critics`` Q-networks and their
-  targets), unchanged unless one of two options is asked for: acting with a Polyak-averaged actor, and a learned value
-  of absorbing states.
+  targets), unchanged unless one of three options is asked for: acting with a Polyak-averaged actor, a learned value
+  of absorbing states, and layer normalisation in the critics.
 """
 
 from __future__ import annotations
@@ -17,7 +17,13 @@ from typing import Any
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.policies import ContinuousCritic
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor, FlattenExtractor, NatureCNN
+from stable_baselines3.common.torch_layers import (
+    BaseFeaturesExtractor,
+    CombinedExtractor,
+    FlattenExtractor,
+    NatureCNN,
+    create_mlp,
+)
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from stable_baselines3.dqn.policies import DQNPolicy, QNetwork
 from stable_baselines3.sac.policies import Actor
@@ -38,6 +44,16 @@ def terminal_value_of(network: nn.Module, gamma: float) -> th.Tensor:
     reward = network.absorbing_reward
     assert isinstance(reward, th.Tensor), "the network has no learned terminal value"
     return reward / (1.0 - gamma)
+
+
+def layer_normed_mlp(input_dim: int, output_dim: int, net_arch: list[int], activation_fn: type[nn.Module]) -> nn.Sequential:
+    """An MLP with ``LayerNorm`` after each hidden linear layer, before its activation (``q_layer_norm=True``).
+
+    Normalised features bound the last layer's input, so a Q-value can grow only as fast as the last layer's weights,
+    also at the actions and states that the demos and the agent's buffer leave unanchored (the reason RLPD, Ball et al.
+    2023, normalises its critics when half of each batch is fixed data, as half of IQ-Learn's is the demos).
+    """
+    return nn.Sequential(*create_mlp(input_dim, output_dim, net_arch, activation_fn, post_linear_modules=[nn.LayerNorm]))
 
 
 class SoftQPolicy(DQNPolicy):
@@ -63,6 +79,8 @@ class SoftQPolicy(DQNPolicy):
         (``averaged_policy_tau``), instead of the Q-network itself
     :param learned_terminal_value: give each Q-network a learned ``terminal_value``, the value of the absorbing state
         after a termination (``terminal_value="learned"``)
+    :param q_layer_norm: ``LayerNorm`` after each hidden layer of the Q-network, its target and its average
+        (:func:`layer_normed_mlp`)
     """
 
     temperature: th.Tensor
@@ -83,9 +101,11 @@ class SoftQPolicy(DQNPolicy):
         q_bound: float = math.inf,
         averaged_acting: bool = False,
         learned_terminal_value: bool = False,
+        q_layer_norm: bool = False,
     ) -> None:
         # Read by make_q_net, which the parent's constructor calls
         self.learned_terminal_value = learned_terminal_value
+        self.q_layer_norm = q_layer_norm
         super().__init__(
             observation_space,
             action_space,
@@ -111,6 +131,9 @@ class SoftQPolicy(DQNPolicy):
 
     def make_q_net(self) -> QNetwork:
         q_net = super().make_q_net()
+        if self.q_layer_norm:
+            n_actions = int(self.action_space.n)  # type: ignore[attr-defined]
+            q_net.q_net = layer_normed_mlp(q_net.features_dim, n_actions, q_net.net_arch, q_net.activation_fn).to(self.device)
         if self.learned_terminal_value:
             # (1 - gamma) V of the absorbing state after a termination: learned with the network, copied with its target
             q_net.register_parameter("absorbing_reward", nn.Parameter(th.zeros(1, device=self.device)))
@@ -145,6 +168,7 @@ class SoftQPolicy(DQNPolicy):
             q_bound=self.q_bound,
             averaged_acting=self.averaged_acting,
             learned_terminal_value=self.learned_terminal_value,
+            q_layer_norm=self.q_layer_norm,
         )
         return data
 
@@ -193,23 +217,34 @@ SOFT_Q_POLICY_ALIASES: dict[str, type] = {
 
 
 class _SACOptions:
-    """SAC's policy plus two options: acting with a Polyak-averaged actor, and a learned value of absorbing states.
+    """SAC's policy plus three options: acting with a Polyak-averaged actor, a learned value of absorbing states, and
+    layer normalisation in the critics.
 
-    Both are off by default, and the policy is then SAC's own.
+    All are off by default, and the policy is then SAC's own.
 
     :param averaged_acting: act with ``actor_average``, a Polyak average of the actor that the algorithm keeps
         (``averaged_policy_tau``)
     :param learned_terminal_value: give each critic (and its target) ``terminal_value``, ``(n_critics,)`` learned
         values of the absorbing state after a termination (``terminal_value="learned"``)
+    :param q_layer_norm: ``LayerNorm`` after each hidden layer of every critic and its target (:func:`layer_normed_mlp`;
+        the actor is SAC's)
     """
 
     actor: Actor
     actor_average: Actor | None
     critic_kwargs: dict[str, Any]
 
-    def __init__(self, *args: Any, averaged_acting: bool = False, learned_terminal_value: bool = False, **kwargs: Any):
+    def __init__(
+        self,
+        *args: Any,
+        averaged_acting: bool = False,
+        learned_terminal_value: bool = False,
+        q_layer_norm: bool = False,
+        **kwargs: Any,
+    ):
         # Read by make_critic, which the parent's constructor calls
         self.learned_terminal_value = learned_terminal_value
+        self.q_layer_norm = q_layer_norm
         super().__init__(*args, **kwargs)  # type: ignore[call-arg]
         self.averaged_acting = averaged_acting
         self.actor_average = None
@@ -221,6 +256,14 @@ class _SACOptions:
 
     def make_critic(self, features_extractor: BaseFeaturesExtractor | None = None) -> ContinuousCritic:
         critic = super().make_critic(features_extractor)  # type: ignore[misc]
+        if self.q_layer_norm:
+            input_dim = critic.q_networks[0][0].in_features  # features and actions, as SB3 built them
+            for idx in range(critic.n_critics):
+                q_net = layer_normed_mlp(input_dim, 1, self.critic_kwargs["net_arch"], self.critic_kwargs["activation_fn"]).to(
+                    critic.device
+                )
+                critic.add_module(f"qf{idx}", q_net)  # replaces SB3's module of the same name
+                critic.q_networks[idx] = q_net
         if self.learned_terminal_value:
             n_critics = int(self.critic_kwargs["n_critics"])
             critic.register_parameter("absorbing_reward", nn.Parameter(th.zeros(n_critics, device=critic.device)))
@@ -232,20 +275,24 @@ class _SACOptions:
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()  # type: ignore[misc]
-        data.update(averaged_acting=self.averaged_acting, learned_terminal_value=self.learned_terminal_value)
+        data.update(
+            averaged_acting=self.averaged_acting,
+            learned_terminal_value=self.learned_terminal_value,
+            q_layer_norm=self.q_layer_norm,
+        )
         return data
 
 
 class IQSACPolicy(_SACOptions, SACMlpPolicy):
-    """SB3's SAC ``MlpPolicy`` with IQ-Learn's two options (see :class:`_SACOptions`)."""
+    """SB3's SAC ``MlpPolicy`` with IQ-Learn's options (see :class:`_SACOptions`)."""
 
 
 class IQSACCnnPolicy(_SACOptions, SACCnnPolicy):
-    """SB3's SAC ``CnnPolicy`` with IQ-Learn's two options."""
+    """SB3's SAC ``CnnPolicy`` with IQ-Learn's options."""
 
 
 class IQSACMultiInputPolicy(_SACOptions, SACMultiInputPolicy):
-    """SB3's SAC ``MultiInputPolicy`` with IQ-Learn's two options."""
+    """SB3's SAC ``MultiInputPolicy`` with IQ-Learn's options."""
 
 
 SAC_POLICY_ALIASES: dict[str, type] = {

@@ -484,3 +484,62 @@ def test_the_offline_warmup_is_checked(cartpole_demos):
     )
     with pytest.raises(ValueError, match="needs the demos' actions"):
         states.learn(10)
+
+
+# ------------------------------------------------------------------ layer normalisation in the Q-networks
+
+
+def _q_networks(model: IQLearn, discrete: bool) -> list[th.nn.Module]:
+    policy = model.policy
+    if discrete:
+        return [policy.q_net.q_net, policy.q_net_target.q_net]
+    return [*policy.critic.q_networks, *policy.critic_target.q_networks]
+
+
+@pytest.mark.parametrize("discrete", [True, False], ids=["soft_q", "sac"])
+def test_q_layer_norm_normalises_every_hidden_layer_of_the_q_networks_and_their_targets(
+    discrete, cartpole_demos, pendulum_demos, tmp_path
+):
+    demos = cartpole_demos if discrete else pendulum_demos
+    env_id = "CartPole-v1" if discrete else "Pendulum-v1"
+    kwargs = dict(net_arch=[16, 16], q_layer_norm=True) | ({} if discrete else dict(n_critics=2))
+    model = IQLearn("MlpPolicy", env_id, expert_data=demos, online=False, batch_size=8, policy_kwargs=kwargs, seed=0)
+    networks = _q_networks(model, discrete)
+    assert len(networks) == (2 if discrete else 4)
+    for network in networks:
+        kinds = [type(layer) for layer in network]
+        # Linear, LayerNorm, activation, twice, then the output layer
+        assert kinds.count(th.nn.LayerNorm) == 2 and kinds[1] is th.nn.LayerNorm and kinds[-1] is th.nn.Linear
+    if not discrete:  # the actor stays SAC's
+        assert not any(isinstance(layer, th.nn.LayerNorm) for layer in model.policy.actor.modules())
+        # the critic's optimiser trains the normalised networks, not SB3's replaced ones
+        optimised = {id(p) for group in model.critic.optimizer.param_groups for p in group["params"]}
+        assert all(id(p) in optimised for p in model.critic.q_networks[0].parameters())
+    model.learn(20)
+    model.save(tmp_path / "model")
+    loaded = IQLearn.load(tmp_path / "model")
+    assert all(any(isinstance(m, th.nn.LayerNorm) for m in net.modules()) for net in _q_networks(loaded, discrete))
+    obs = np.asarray(demos.obs[:16])
+    np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+
+
+@pytest.mark.parametrize("discrete", [True, False], ids=["soft_q", "sac"])
+def test_q_layer_norm_bounds_q_far_from_the_data(discrete, cartpole_demos, pendulum_demos):
+    # With normalised features the output layer sees inputs of norm at most sqrt(width), so |Q| <= |w| sqrt(width) + |b|
+    # wherever the network is asked, however far its input lies from the data; without, Q grows with the input.
+    demos = cartpole_demos if discrete else pendulum_demos
+    env_id = "CartPole-v1" if discrete else "Pendulum-v1"
+    far = th.as_tensor(np.array(demos.obs[:8]), dtype=th.float32) * 1e4
+    for layer_norm in (True, False):
+        kwargs = dict(net_arch=[16, 16], q_layer_norm=layer_norm)
+        model = IQLearn("MlpPolicy", env_id, expert_data=demos, online=False, policy_kwargs=kwargs, seed=0)
+        with th.no_grad():
+            if discrete:
+                q = model.policy.q_values(far)
+                last = model.policy.q_net.q_net[-1]
+            else:
+                actions = th.zeros(len(far), 1)
+                q = model.policy.critic(far, actions)[0]
+                last = model.policy.critic.q_networks[0][-1]
+        bound = (last.weight.norm(dim=1) * np.sqrt(16) + last.bias.abs()).max().item()
+        assert (q.abs().max().item() <= bound + 1e-4) is layer_norm
