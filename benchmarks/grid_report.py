@@ -36,6 +36,11 @@ ENV_ORDER = (
 BEGIN, END = "<!-- grid:begin -->", "<!-- grid:end -->"
 
 
+def _format_steps(value: float, _position: int) -> str:
+    """Env steps as tick labels: 50k, not 50000 (wide numbers run into each other)."""
+    return f"{value / 1000:g}k" if value >= 1000 else f"{value:g}"
+
+
 def cell_key(row: dict[str, Any]) -> tuple[Any, ...]:
     return (row["env_id"], row["split"], row["demos"], row["n_demos"], row["subsample"], row["online"], row["budget"],
             row["config"], row["jitter"], row.get("state_only", False))  # fmt: skip
@@ -176,6 +181,7 @@ def plot_online(groups: dict, path: Path) -> bool:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter, MaxNLocator
 
     keys = sorted((k for k in groups if k[5] and k[1] == "report"), key=sort_key)
     if not keys:
@@ -185,8 +191,10 @@ def plot_online(groups: dict, path: Path) -> bool:
     fig, axes = plt.subplots(rows_n, columns, figsize=(4.2 * columns, 3.2 * rows_n), squeeze=False)
     colors = {"iq": "tab:blue", "sqil": "tab:green", "bc": "tab:orange", "gail": "tab:red"}
     for ax, key in zip(axes.flat, keys, strict=False):
-        for (method, variant), runs in groups[key].items():
-            if variant != "default":
+        # Same method order (and so legend order) in every panel
+        for method in METHOD_ORDER:
+            runs = groups[key].get((method, "default"))
+            if not runs:
                 continue
             steps = sorted({step for run in runs for step, _ in run["curve"]})
             curves = []
@@ -197,7 +205,10 @@ def plot_online(groups: dict, path: Path) -> bool:
             mean, std = np.nanmean(curves, axis=0), np.nanstd(curves, axis=0)
             ax.plot(steps, mean, color=colors[method], label=f"{METHOD_NAMES[method]} ({len(runs)})")
             ax.fill_between(steps, mean - std, mean + std, color=colors[method], alpha=0.15)
-        ax.set_title(f"{key[0]}, {key[3]} {'demo' if key[3] == 1 else 'demos'}", fontsize=9)
+        state_only = ", state-only" if key[9] else ""
+        ax.set_title(f"{key[0]}, {key[3]} {'demo' if key[3] == 1 else 'demos'}{state_only}", fontsize=9)
+        ax.xaxis.set_major_formatter(FuncFormatter(_format_steps))
+        ax.xaxis.set_major_locator(MaxNLocator(nbins=4))
         ax.set_xlabel("env steps")
         ax.set_ylabel("normalised return")
         ax.axhline(1.0, color="grey", linewidth=0.8)

@@ -83,3 +83,38 @@ def test_the_command_line_prints_a_markdown_table_and_names_the_file_on_error(tm
             screen_module.main([*command, "--window", *window])
         error = capsys.readouterr().err
         assert exited.value.code == 2 and all(message in error for message in messages), error
+
+
+def test_across_seeds_a_setting_must_hold_on_every_seed_and_beat_the_baseline_over_the_same_seeds(screen_module):
+    # Normalised (return - 10) / 100 over the window 20-30
+    rows = [
+        run_row("default", [(20, 60.0), (30, 60.0)], seed=0),  # 0.5
+        run_row("default", [(20, 80.0), (30, 80.0)], seed=1),  # 0.7
+        run_row("steady", [(20, 90.0), (30, 90.0)], seed=0),  # 0.8
+        run_row("steady", [(20, 70.0), (30, 70.0)], seed=1),  # 0.6
+        run_row("one seed", [(20, 110.0), (30, 110.0)], seed=0),
+    ]
+    per_seed = {seed: screen_module.screen(rows, "Hopper-v5", "tune", "iq", seed, (20, 30), 0.55, 0.55) for seed in (0, 1)}
+    summary = {entry["variant"]: entry for entry in screen_module.across_seeds(per_seed)}
+    steady = summary["steady"]
+    assert steady["seeds"] == [0, 1] and steady["holds_on"] == [0, 1] and steady["complete"]
+    assert steady["mean_of_means"] == pytest.approx(0.7) and steady["baseline_mean"] == pytest.approx(0.6)
+    assert steady["beats_baseline"]
+    assert summary["default"]["holds_on"] == [1] and not summary["default"]["beats_baseline"]
+    assert not summary["one seed"]["complete"] and summary["one seed"]["baseline_mean"] == pytest.approx(0.5)
+    lines = screen_module.summary_markdown(list(summary.values()), [0, 1], "default")
+    assert "| steady | 0, 1 | 0, 1 | 0.70 | 0.60 | yes |" in lines
+    assert "| one seed | 0 | 0 | 1.00 | 0.50 | not all seeds run |" in lines
+
+
+def test_several_seeds_on_the_command_line_show_a_seed_not_run_yet_and_draw_the_plot(tmp_path, screen_module, capsys):
+    results = tmp_path / "grid.jsonl"
+    rows = [run_row("default", [(10000, 60.0), (20000, 110.0)], seed=0), run_row("default", [(10000, 60.0)], seed=1)]
+    results.write_text("".join(json.dumps(row) + "\n" for row in rows))
+    plot = tmp_path / "images" / "screen.png"
+    command = ["--results", str(results), "--env", "Hopper-v5", "--min-normalised", "0.5", "--mean-normalised", "0.7"]
+    screen_module.main([*command, "--window", "10000", "20000", "--seed", "0", "1", "2", "--plot", str(plot)])
+    out = capsys.readouterr().out
+    assert "Seed 2: no run yet." in out
+    assert "| default | 0, 1 | 0 | 0.62 | 0.62 | not all seeds run |" in out
+    assert plot.stat().st_size > 0 and list(plot.parent.iterdir()) == [plot]
