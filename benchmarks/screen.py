@@ -208,11 +208,12 @@ def main(argv: list[str] | None = None) -> None:
     rows = read_results(args.results)
     seeds = list(dict.fromkeys(args.seed))
     per_seed: dict[int, list[dict[str, Any]]] = {}
-    def has_run(seed: int) -> bool:
-        return any((r["env_id"], r["split"], r["method"], r["seed"]) == (args.env, args.split, args.method, seed) for r in rows)
+    seeds_run = {
+        row["seed"] for row in rows if (row["env_id"], row["split"], row["method"]) == (args.env, args.split, args.method)
+    }
 
     # Across several seeds one not run yet is shown as such; a single seed with no run is an error
-    missing = [seed for seed in seeds if len(seeds) > 1 and not has_run(seed)]
+    missing = [seed for seed in seeds if len(seeds) > 1 and seed not in seeds_run]
     try:
         for seed in seeds:
             if seed in missing:
