@@ -1,7 +1,8 @@
-"""IQ-Learn's shared machinery on Stable-Baselines3's off-policy algorithm: demos, batches, the objective, files.
+"""IQ-Learn's shared machinery on Stable-Baselines3's off-policy algorithm: options, demos, batches, learning, files.
 
 Implemented from the equations of Garg et al. (NeurIPS 2021, https://arxiv.org/abs/2106.12142); the objective's
-terms live in :mod:`sb3_iq.iq.losses` with their equation numbers. The two variants' update loops are in
+terms live in :mod:`sb3_iq.iq.losses` with their equation numbers, and :mod:`sb3_iq.iq.objective` puts them together
+for a batch. The two variants' update loops are in
 :mod:`sb3_iq.iq.soft_q` (discrete actions) and :mod:`sb3_iq.iq.sac` (continuous actions).
 """
 
@@ -29,9 +30,10 @@ from stable_baselines3.common.utils import FloatSchedule
 
 from sb3_iq.common.files import atomic_write
 from sb3_iq.common.model_files import IQ_DATA_KEYS, describe_model, read_model_data
-from sb3_iq.iq import losses
+from sb3_iq.iq import losses, objective
 from sb3_iq.iq.buffers import ExpertDictReplayBuffer, ExpertReplayBuffer, make_expert_buffer
 from sb3_iq.iq.demos import ExpertDataLike, channel_first_like, select_expert_data, spaces_from, time_limit_of
+from sb3_iq.iq.objective import ObjectiveSettings
 from sb3_iq.iq.options import (
     check_batch_size,
     check_gamma,
@@ -684,6 +686,21 @@ class IQLearn(OffPolicyAlgorithm):
         assert self.expert_buffer is not None
         return self.expert_buffer.sample_initial_observations(self._vec_normalize_env)
 
+    def _objective_settings(self) -> ObjectiveSettings:
+        return ObjectiveSettings(
+            divergence=self.divergence,
+            alpha_chi=self.alpha_chi,
+            gamma=self.gamma,
+            value_term=self.value_term,
+            terminal_value=self.terminal_value,
+            online=self.online,
+            chi2_covers_agent=self._chi2_covers_agent(),
+            target_clip_bound=self._target_clip_bound(),
+            # only "soft" uses it, and with a learned temperature it costs a device sync
+            soft_absorbing_value=self._soft_absorbing_value() if self.terminal_value == "soft" else 0.0,
+            absorbing_chi2_weight=float(self.absorbing_chi2_weight),
+        )
+
     def _critic_objective(
         self,
         q_sa: th.Tensor,
@@ -694,93 +711,31 @@ class IQLearn(OffPolicyAlgorithm):
         terminal_value: th.Tensor | None = None,
         terminal_value_target: th.Tensor | None = None,
     ) -> dict[str, th.Tensor]:
-        """The critic's loss terms from Q(s,a), V(s), V(s') over the concatenated batch (expert rows first).
+        """The critic's loss terms from Q(s,a), V(s), V(s') over the concatenated batch (expert rows first), by
+        :func:`sb3_iq.iq.objective.critic_objective` with this model's settings.
 
         ``terminal_value`` (with gradient) and ``terminal_value_target`` (bootstrapped, from the target network) are the
         absorbing state's learned value when ``terminal_value="learned"``.
         """
-        n = batch.n_expert
-        is_expert = th.arange(q_sa.shape[0], device=q_sa.device) < n  # (2B,)
-        terminated = batch.terminated
-        bound = self._target_clip_bound()
-        if bound is not None:
-            next_values = next_values.clamp(-bound, bound)
-        if self.terminal_value == "soft":
-            # The soft value of an absorbing state where every action is alike and the reward 0
-            absorbing = next_values.new_tensor(self._soft_absorbing_value())
-            next_values = th.where(terminated.bool(), absorbing.expand_as(next_values), next_values)
-            terminated = th.zeros_like(terminated)
-        if self.terminal_value in ("bounds", "failure"):
-            # bounds (LS-IQ): the largest value after the expert's terminations, the smallest after the agent's;
-            # failure: the smallest after every termination, the expert's falls included
-            v_max = losses.reward_bound(self.divergence, self.alpha_chi, self._chi2_covers_agent()) / (1.0 - self.gamma)
-            after_expert = v_max if self.terminal_value == "bounds" else -v_max
-            absorbing = th.where(is_expert, after_expert, -v_max).to(next_values.dtype)  # (2B,)
-            next_values = th.where(terminated.bool(), absorbing, next_values)
-            terminated = th.zeros_like(terminated)
-        if terminal_value is not None:
-            bootstrap = terminal_value if terminal_value_target is None else terminal_value_target
-            if bound is not None:
-                bootstrap = bootstrap.clamp(-bound, bound)
-            # After a termination V(s') is the absorbing state's value, not 0
-            next_values = th.where(terminated.bool(), bootstrap.reshape(()).expand_as(next_values), next_values)
-            terminated = th.zeros_like(terminated)
-        # (2B,) implicit rewards r = Q(s,a) - gamma V(s') (Eq. 11) and value differences V(s) - gamma V(s')
-        rewards = losses.implicit_reward(q_sa, next_values, terminated, self.gamma)
-        value_differences = losses.implicit_reward(values, next_values, terminated, self.gamma)
-        n_rows = rewards.shape[0]
-        if terminal_value is not None:
-            rewards, value_differences, is_expert = losses.with_absorbing_rows(
-                rewards, value_differences, is_expert, batch.terminated, terminal_value, self.gamma
-            )
-        # (rows,) weight of the chi^2 regulariser: absorbing_chi2_weight on the absorbing state's own rows (appended last)
-        chi2_weights = None
-        if float(self.absorbing_chi2_weight) != 1.0 and rewards.shape[0] > n_rows:
-            chi2_weights = th.ones_like(rewards)
-            chi2_weights[n_rows:] = float(self.absorbing_chi2_weight)
-        expert_reward = rewards[is_expert]
-        terms: dict[str, th.Tensor] = {}
-        # Eq. 9, first term: -E_{rho_E}[phi(r)]; the chi^2 regulariser is logged on its own (chi2_loss).
-        terms["expert_loss"] = losses.expert_term(expert_reward, self.divergence, self.alpha_chi, chi2_on_expert=False)
-        if self.divergence == "chi2":
-            # Online with chi2_on_agent the regulariser is the mean over all 2B rows, expert and agent alike, so each
-            # source weighs half as much as the expert rows alone do offline (docs/iq_learn.md).
-            if self._chi2_covers_agent():
-                terms["chi2_loss"] = losses.chi2_regularizer(rewards, self.alpha_chi, chi2_weights)
-            else:
-                weights = None if chi2_weights is None else chi2_weights[is_expert]
-                terms["chi2_loss"] = losses.chi2_regularizer(expert_reward, self.alpha_chi, weights)
-        # Eq. 9, second term, estimated as in Sec. 5.1 (Corollary A.2.1)
-        if self.value_term == "v0":
-            assert initial_values is not None
-            terms["value_loss"] = losses.initial_value_term(initial_values, self.gamma)
-        elif self.value_term == "v0_expert":
-            # The expert batch's states s stand in for s0 ~ p0 (what the authors' code calls "v0"): a biased
-            # estimate of (1 - gamma) E_{p0}[V(s0)], but over B states instead of one per demo.
-            terms["value_loss"] = losses.initial_value_term(values[:n], self.gamma)
-        elif self.value_term == "mixture":
-            terms["value_loss"] = value_differences.mean()
-        else:
-            terms["value_loss"] = value_differences[is_expert].mean()
-        terms["loss"] = th.stack(list(terms.values())).sum()
-        # Diagnostics (detached): mean Q, implicit reward and V on each source
-        terms["q_expert"] = q_sa[:n].detach().mean()
-        terms["reward_expert"] = expert_reward.detach().mean()
-        terms["value_expert"] = values[:n].detach().mean()
-        if self.online:
-            terms["q_agent"] = q_sa[n:].detach().mean()
-            terms["reward_agent"] = rewards[~is_expert].detach().mean()
-            terms["value_agent"] = values[n:].detach().mean()
-        if terminal_value is not None:
-            terms["terminal_value"] = terminal_value.detach().reshape(())
-        return terms
+        return objective.critic_objective(
+            q_sa,
+            values,
+            next_values,
+            batch.terminated,
+            batch.n_expert,
+            self._objective_settings(),
+            initial_values,
+            terminal_value,
+            terminal_value_target,
+        )
 
     def _gradient_penalty_form(self) -> str:
         """The gradient penalty in use (models saved before ``gradient_penalty`` existed had one for W1 alone)."""
         return getattr(self, "gradient_penalty", None) or default_gradient_penalty(self.divergence)
 
     def _gradient_penalty(self, batch: _Batch, q_of_inputs: Any) -> th.Tensor:
-        """The gradient penalty at random interpolates of expert and agent inputs (Appendix B.1 for W1).
+        """The gradient penalty at random interpolates of expert and agent inputs (Appendix B.1 for W1), by
+        :func:`sb3_iq.iq.objective.interpolated_gradient_penalty`.
 
         ``q_of_inputs(obs, actions)`` returns Q at the given (flat) inputs, ``(B,)`` or ``(n_critics, B)``. Online
         the two ends are expert and agent samples; offline (no agent samples) they are an expert transition's s
@@ -790,38 +745,21 @@ class IQLearn(OffPolicyAlgorithm):
         """
         n = batch.n_expert
         assert isinstance(batch.observations, th.Tensor) and isinstance(batch.next_observations, th.Tensor)
-        expert_obs, expert_act = batch.observations[:n], batch.actions[:n]
+        expert = (batch.observations[:n], batch.actions[:n])
         if self.online:
-            other_obs, other_act = batch.observations[n:], batch.actions[n:]
+            other = (batch.observations[n:], batch.actions[n:])
         else:
-            other_obs, other_act = batch.next_observations[:n], batch.actions[:n]
-        eps = th.rand(n, 1, device=self.device)
-        obs_hat = (eps * expert_obs.flatten(1) + (1 - eps) * other_obs.flatten(1)).view_as(expert_obs).requires_grad_(True)
-        inputs = [obs_hat]
-        act_hat = expert_act
-        if isinstance(self.action_space, spaces.Box):
-            act_hat = (eps * expert_act + (1 - eps) * other_act).requires_grad_(True)
-            inputs.append(act_hat)
-        q_hat = q_of_inputs(obs_hat, act_hat)
-        q_hat = q_hat.reshape(-1, n)  # (n_critics, B)
-        zero_centered = self._gradient_penalty_form() == "zero_centered"
-        penalty = losses.zero_centered_gradient_penalty if zero_centered else losses.gradient_penalty
-        scale = None
-        # models saved before the option existed penalised the raw inputs
-        if getattr(self, "gradient_penalty_inputs", "raw") == "standardized":
-            ends = [th.cat([expert_obs.flatten(1), other_obs.flatten(1)], dim=0)]
-            if len(inputs) == 2:
-                ends.append(th.cat([expert_act, other_act], dim=0))
-            scale = losses.input_scale(th.cat(ends, dim=1))  # (obs_dim [+ act_dim],)
-        penalties = []
-        for q_one in q_hat:
-            grads = th.autograd.grad(q_one.sum(), inputs, create_graph=True, retain_graph=True)
-            # (B, obs_dim [+ act_dim]) gradient of this Q with respect to its inputs
-            flat = th.cat([g.flatten(1) for g in grads], dim=1)
-            if scale is not None:  # the gradient with respect to the standardized inputs x / sigma
-                flat = flat * scale
-            penalties.append(penalty(flat, self.lambda_gp))
-        return th.stack(penalties)
+            other = (batch.next_observations[:n], batch.actions[:n])
+        return objective.interpolated_gradient_penalty(
+            expert,
+            other,
+            q_of_inputs,
+            self.lambda_gp,
+            zero_centered=self._gradient_penalty_form() == "zero_centered",
+            interpolate_actions=isinstance(self.action_space, spaces.Box),
+            # models saved before the option existed penalised the raw inputs
+            standardized=getattr(self, "gradient_penalty_inputs", "raw") == "standardized",
+        )
 
     def _record_terms(self, terms: dict[str, th.Tensor], gradient_step: int) -> None:
         """Check every loss term is finite (one device sync for all of them) and add it to the logger's means.
