@@ -149,12 +149,16 @@ def plot(rows: list[dict[str, Any]], per_seed: dict[int, list[dict[str, Any]]], 
         if (row["env_id"], row["split"], row["method"]) == (args.env, args.split, args.method):
             latest[(row["seed"], row["variant"])] = row
     seeds = sorted(seed for seed, entries in per_seed.items() if entries)
+    # one colour per variant in every panel, and one legend for all of them
+    variants = list(dict.fromkeys(entry["variant"] for seed in seeds for entry in per_seed[seed]))
+    colours = {variant: f"C{i % 10}" for i, variant in enumerate(variants)}
     fig, axes = plt.subplots(1, len(seeds), figsize=(5.5 * len(seeds), 3.8), squeeze=False, sharey=True)
     for ax, seed in zip(axes[0], seeds, strict=True):
         for entry in per_seed[seed]:
             row = latest[(seed, entry["variant"])]
             steps = [step for step, _ in row["curve"]]
-            ax.plot(steps, [normalised(value, row) for _, value in row["curve"]], linewidth=1.2, label=entry["variant"])
+            scores = [normalised(value, row) for _, value in row["curve"]]
+            ax.plot(steps, scores, linewidth=1.2, color=colours[entry["variant"]], label=entry["variant"])
         ax.axvspan(*args.window, color="grey", alpha=0.12)
         ax.axhline(args.min_normalised, color="grey", linestyle=":", linewidth=0.8)
         ax.axhline(1.0, color="grey", linewidth=0.8)
@@ -162,9 +166,9 @@ def plot(rows: list[dict[str, Any]], per_seed: dict[int, list[dict[str, Any]]], 
         ax.set_xlabel("env steps")
         ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda value, _: f"{value / 1000:g}k"))
     axes[0][0].set_ylabel("normalised return")
-    handles, labels = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=min(4, len(labels)), frameon=False)
-    fig.tight_layout(rect=(0, 0.06 * ((len(labels) + 3) // 4), 1, 1))
+    handles = [matplotlib.lines.Line2D([], [], color=colours[variant], linewidth=1.2) for variant in variants]
+    fig.legend(handles, variants, fontsize=7, loc="lower center", ncol=min(4, len(variants)), frameon=False)
+    fig.tight_layout(rect=(0, 0.06 * ((len(variants) + 3) // 4), 1, 1))
     args.plot.parent.mkdir(parents=True, exist_ok=True)
     partial = args.plot.with_name(f".{args.plot.name}.partial{args.plot.suffix}")
     fig.savefig(partial, dpi=110)  # written whole, then renamed over the old plot
