@@ -83,6 +83,7 @@ def screen(
                 "best_step": row["best_step"],
                 **figures,
                 "passes": figures["min"] >= min_normalised and figures["mean"] >= mean_normalised,
+                "row": row,
             }
         )
     return entries
@@ -137,17 +138,13 @@ def summary_markdown(summary: list[dict[str, Any]], seeds: list[int], baseline: 
     return lines
 
 
-def plot(rows: list[dict[str, Any]], per_seed: dict[int, list[dict[str, Any]]], args: argparse.Namespace) -> None:
+def plot(per_seed: dict[int, list[dict[str, Any]]], args: argparse.Namespace) -> None:
     """Each screened variant's normalised evaluations, one panel per seed, the rule's window shaded."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    latest: dict[tuple[int, str], dict[str, Any]] = {}
-    for row in rows:
-        if (row["env_id"], row["split"], row["method"]) == (args.env, args.split, args.method):
-            latest[(row["seed"], row["variant"])] = row
     seeds = sorted(seed for seed, entries in per_seed.items() if entries)
     # one colour per variant in every panel, and one legend for all of them
     variants = list(dict.fromkeys(entry["variant"] for seed in seeds for entry in per_seed[seed]))
@@ -155,7 +152,7 @@ def plot(rows: list[dict[str, Any]], per_seed: dict[int, list[dict[str, Any]]], 
     fig, axes = plt.subplots(1, len(seeds), figsize=(5.5 * len(seeds), 3.8), squeeze=False, sharey=True)
     for ax, seed in zip(axes[0], seeds, strict=True):
         for entry in per_seed[seed]:
-            row = latest[(seed, entry["variant"])]
+            row = entry["row"]
             steps = [step for step, _ in row["curve"]]
             scores = [normalised(value, row) for _, value in row["curve"]]
             ax.plot(steps, scores, linewidth=1.2, color=colours[entry["variant"]], label=entry["variant"])
@@ -245,7 +242,7 @@ def main(argv: list[str] | None = None) -> None:
         blocks.append("\n".join(["Across seeds:", "", *summary_markdown(summary, seeds, args.baseline)]))
     print("\n\n".join(blocks))
     if args.plot is not None:
-        plot(rows, per_seed, args)
+        plot(per_seed, args)
 
 
 if __name__ == "__main__":
