@@ -33,7 +33,6 @@ from sb3_iq.common.model_files import IQ_DATA_KEYS, describe_model, read_model_d
 from sb3_iq.iq import losses, objective
 from sb3_iq.iq.buffers import ExpertDictReplayBuffer, ExpertReplayBuffer, make_expert_buffer
 from sb3_iq.iq.demos import ExpertDataLike, channel_first_like, select_expert_data, spaces_from, time_limit_of
-from sb3_iq.iq.objective import ObjectiveSettings
 from sb3_iq.iq.options import (
     check_batch_size,
     check_gamma,
@@ -686,8 +685,8 @@ class IQLearn(OffPolicyAlgorithm):
         assert self.expert_buffer is not None
         return self.expert_buffer.sample_initial_observations(self._vec_normalize_env)
 
-    def _objective_settings(self) -> ObjectiveSettings:
-        return ObjectiveSettings(
+    def _objective_settings(self) -> objective.ObjectiveSettings:
+        return objective.ObjectiveSettings(
             divergence=self.divergence,
             alpha_chi=self.alpha_chi,
             gamma=self.gamma,
