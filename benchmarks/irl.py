@@ -38,7 +38,7 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from baselines import BC
-from grid import parse_overrides
+from grid import append_result, parse_overrides
 from provenance import provenance
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.callbacks import CheckpointCallback
@@ -73,9 +73,8 @@ def done(experiment: str, **key: Any) -> bool:
 def record(row: dict[str, Any]) -> None:
     row = {**row, **provenance()}
     print(json.dumps({k: v for k, v in row.items() if k not in ("reward_map", "sums", "rewards")}), flush=True)
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    with RESULTS.open("a") as out:
-        out.write(json.dumps(row) + "\n")
+    # under a lock: two experiments run side by side append to the same file, and a row is longer than one write
+    append_result(RESULTS, row)
 
 
 class ScriptedPolicy:
