@@ -70,6 +70,13 @@ def cat_obs(first: PyTorchObs, second: PyTorchObs) -> PyTorchObs:
     return th.cat([first, second], dim=0)
 
 
+def head_obs(obs: PyTorchObs, n: int) -> PyTorchObs:
+    """The first ``n`` rows of an observation batch (tensors, or dicts of tensors): a batch's expert rows."""
+    if isinstance(obs, dict):
+        return {key: value[:n] for key, value in obs.items()}
+    return obs[:n]
+
+
 def batch_size_of(obs: PyTorchObs) -> int:
     """Rows of an observation batch."""
     return next(iter(obs.values())).shape[0] if isinstance(obs, dict) else obs.shape[0]
@@ -214,6 +221,13 @@ class IQLearn(OffPolicyAlgorithm):
     :param averaged_policy_tau: act (``predict``) with a Polyak average of the policy's weights (the Q-network for
         discrete actions, the actor for continuous ones), updated with this coefficient after every gradient step;
         None: act with the trained network itself
+    :param actor_bc_weight: continuous actions: add behavioural cloning of the demos' actions to the actor's step, in
+        TD3+BC's form (Fujimoto and Gu, 2021): the SAC actor loss over the batch's mean |Q| plus this weight times the
+        mean squared error between the actor's deterministic action and the demo's, in the demo states of the batch
+        (:func:`sb3_iq.iq.losses.cloning_regularised_actor_loss`; TD3+BC's own weight is 0.4). It ties the actor to the
+        demos' actions where the critic alone does not. It needs the demos' actions. 0: the SAC step alone (Lemma
+        A.4). Discrete actions have no actor: their policy is softmax(Q / alpha), whose likelihood of the demos' actions
+        the objective with ``value_term="expert"`` already contains
     :param offline_warmup_steps: online, gradient steps of the offline objective (expert transitions alone, value
         term ``"expert"``) taken when learning starts on a model that has not been trained yet, before the first env
         step, so that the agent's own transitions come from a policy that already imitates the demos rather than from a
@@ -297,6 +311,7 @@ class IQLearn(OffPolicyAlgorithm):
         target_clip: float | str | None = None,
         absorbing_chi2_weight: float = 1.0,
         averaged_policy_tau: float | None = None,
+        actor_bc_weight: float = 0.0,
         offline_warmup_steps: int = 0,
         weight_decay: float | None = None,
         observation_space: spaces.Space | None = None,
@@ -372,6 +387,7 @@ class IQLearn(OffPolicyAlgorithm):
         self.target_clip = resolve_target_clip(target_clip, defaults.get("target_clip"), divergence)
         self.absorbing_chi2_weight = absorbing_chi2_weight
         self.averaged_policy_tau = averaged_policy_tau
+        self.actor_bc_weight = actor_bc_weight
         self.offline_warmup_steps = offline_warmup_steps
         self.weight_decay = resolve_weight_decay(weight_decay, policy_kwargs, defaults.get("weight_decay", 0.0))
         self.expert_buffer = None
@@ -512,6 +528,11 @@ class IQLearn(OffPolicyAlgorithm):
             raise ValueError(
                 f"gradient_penalty={self._gradient_penalty_form()!r} (divergence={self.divergence!r}) interpolates expert "
                 "actions, which state-only demos do not have"
+            )
+        if self.state_only and getattr(self, "actor_bc_weight", 0.0) > 0:  # absent from models saved before it
+            raise ValueError(
+                f"actor_bc_weight={self.actor_bc_weight!r} clones the demos' actions, which state-only demos (no 'acts') "
+                "do not have: use actor_bc_weight=0"
             )
         if self.state_only and self.value_term == "expert":
             # -E_E[E_pi Q(s, .) - gamma V(s')] + E_E[V(s) - gamma V(s')] = E_E[V(s) - E_pi Q(s, .)]: the policy's

@@ -8,6 +8,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from gymnasium import spaces
 from stable_baselines3.common.buffers import NStepReplayBuffer
 from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 
@@ -89,6 +90,15 @@ def check_options(model: IQLearn) -> None:
         )
     if model.averaged_policy_tau is not None and not 0 < float(model.averaged_policy_tau) <= 1:
         raise ValueError(f"averaged_policy_tau must be in (0, 1] or None, got {model.averaged_policy_tau!r}")
+    weight = model.actor_bc_weight
+    if isinstance(weight, bool) or not isinstance(weight, (int, float)) or not weight >= 0 or not np.isfinite(weight):
+        raise ValueError(f"actor_bc_weight must be a number >= 0, got {weight!r}")
+    if weight > 0 and not isinstance(model.action_space, spaces.Box):
+        raise ValueError(
+            f"actor_bc_weight={weight!r} clones the demos' actions into the actor of the continuous (SAC-style) variant; "
+            f"with {type(model.action_space).__name__} actions there is no actor: the policy is softmax(Q / alpha), and "
+            "value_term='expert' already puts the demos' log-likelihood in the objective"
+        )
     warmup = model.offline_warmup_steps
     if isinstance(warmup, bool) or not isinstance(warmup, int) or warmup < 0:
         raise ValueError(f"offline_warmup_steps must be an integer >= 0, got {warmup!r}")

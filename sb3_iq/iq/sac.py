@@ -14,7 +14,7 @@ from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 from stable_baselines3.sac.policies import Actor
 
 from sb3_iq.iq import losses
-from sb3_iq.iq.base import IQLearn, batch_size_of, cat_obs
+from sb3_iq.iq.base import IQLearn, batch_size_of, cat_obs, head_obs
 from sb3_iq.iq.policies import SAC_POLICY_ALIASES, IQSACPolicy, terminal_value_of
 
 
@@ -160,7 +160,18 @@ class IQLearnSAC(IQLearn):
                 critic_loss = critic_loss + penalties.sum()
             terms["loss"] = critic_loss
             # SAC actor step (Lemma A.4) on expert and agent states (Appendix D.1.2), min over critics.
-            actor_loss = (temperature * log_prob_s - q_pi.min(dim=0).values).mean()
+            q_pi_min = q_pi.min(dim=0).values  # (2B,)
+            bc_weight = getattr(self, "actor_bc_weight", 0.0)  # absent from models saved before it
+            if bc_weight > 0:
+                # and the demos' actions cloned in the demo states (TD3+BC's form): (n_expert, act_dim)
+                n = batch.n_expert
+                mean_actions = self.actor(head_obs(batch.observations, n), deterministic=True)
+                actor_loss = losses.cloning_regularised_actor_loss(
+                    temperature, log_prob_s, q_pi_min, mean_actions, batch.actions[:n], bc_weight
+                )
+                terms["actor_bc_loss"] = ((mean_actions - batch.actions[:n]) ** 2).mean()
+            else:
+                actor_loss = (temperature * log_prob_s - q_pi_min).mean()
             terms["actor_loss"] = actor_loss
             if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
                 terms["ent_coef_loss"] = losses.temperature_loss(self.log_ent_coef, log_prob_s, float(self.target_entropy))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -543,3 +545,48 @@ def test_q_layer_norm_bounds_q_far_from_the_data(discrete, cartpole_demos, pendu
                 last = model.policy.critic.q_networks[0][-1]
         bound = (last.weight.norm(dim=1) * np.sqrt(16) + last.bias.abs()).max().item()
         assert (q.abs().max().item() <= bound + 1e-4) is layer_norm
+
+
+# ------------------------------------------------------------------ cloning in the actor's step (TD3+BC's form)
+
+
+class _PendulumRule:
+    """A Pendulum 'expert' whose action is a fixed function of the state: torque against the angular velocity."""
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=False):
+        return np.clip(-np.asarray(obs)[:, 2:3], -2.0, 2.0).astype(np.float32), None
+
+
+def _actor_error_on_demos(model: IQLearn, demos) -> float:
+    actions, _ = model.predict(demos.obs, deterministic=True)
+    return float(np.mean((actions - demos.acts) ** 2))
+
+
+def test_actor_bc_weight_pulls_the_actor_to_the_demo_actions_and_is_saved(tmp_path):
+    from sb3_iq import ExpertData
+
+    def make_env() -> gym.Env:
+        return gym.make("Pendulum-v1", max_episode_steps=50)
+
+    demos = ExpertData.collect(_PendulumRule(), make_env(), 4, seed=0)
+    kwargs = dict(policy_kwargs=TINY, learning_starts=50, batch_size=32, actor_learning_rate=3e-3, seed=0)
+    # each built and trained in turn: a model seeds the global generators when it is built
+    cloned = IQLearn("MlpPolicy", make_env(), expert_data=demos, actor_bc_weight=1.0, **kwargs).learn(300)
+    plain = IQLearn("MlpPolicy", make_env(), expert_data=demos, **kwargs).learn(300)
+    assert "train/actor_bc_loss" in cloned.logger.name_to_value
+    assert "train/actor_bc_loss" not in plain.logger.name_to_value
+    # the same seed, steps and env: only the cloning term differs (0.03 against 0.10 in squared torque when written;
+    # below half of it on each of seeds 0-5)
+    assert _actor_error_on_demos(cloned, demos) < 0.5 * _actor_error_on_demos(plain, demos)
+    cloned.save(tmp_path / "cloned.zip")
+    assert IQLearn.load(tmp_path / "cloned.zip").actor_bc_weight == 1.0
+
+
+def test_actor_bc_weight_is_checked(cartpole_demos, pendulum_demos):
+    for bad in (-0.1, True, float("nan"), "0.4"):
+        with pytest.raises(ValueError, match=re.escape(f"actor_bc_weight must be a number >= 0, got {bad!r}")):
+            IQLearn("MlpPolicy", "Pendulum-v1", expert_data=pendulum_demos, actor_bc_weight=bad)
+    with pytest.raises(ValueError, match="with Discrete actions there is no actor"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, actor_bc_weight=0.4)
+    with pytest.raises(ValueError, match=r"actor_bc_weight=0\.4 clones the demos' actions, which state-only demos"):
+        IQLearn("MlpPolicy", "Pendulum-v1", expert_data=pendulum_demos.without_actions(), actor_bc_weight=0.4)
