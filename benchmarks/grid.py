@@ -146,13 +146,21 @@ MUJOCO = [
 #: those entries (an averaged acting policy, ...) are tried here before any report cell.
 MUJOCO_TUNE = [Cell("Hopper-v5", "Hopper-v5", 1, 1, True, 300_000, "tune")]
 #: Table 8 of the paper: imitation from the expert's states alone (online, whole demos, library defaults)
-STATE_ONLY = [
-    Cell("CartPole-v1", "CartPole-v1_ppo-s1", n, 1, True, 50_000, "report", config="defaults", state_only=True)
-    for n in (1, 10)
-] + [
-    Cell("LunarLander-v3", "LunarLander-v3_ppo-s1", n, 1, True, 300_000, "report", config="defaults", state_only=True)
-    for n in (1, 10)
-]
+STATE_ONLY = (
+    [
+        Cell("CartPole-v1", "CartPole-v1_ppo-s1", n, 1, True, 50_000, "report", config="defaults", state_only=True)
+        for n in (1, 10)
+    ]
+    + [
+        Cell("LunarLander-v3", "LunarLander-v3_ppo-s1", n, 1, True, 300_000, "report", config="defaults", state_only=True)
+        for n in (1, 10)
+    ]
+    + [
+        # Hopper with its hyperparams/iq.yml entry (the library defaults are not meant for MuJoCo), the report expert
+        Cell("Hopper-v5", "Hopper-v5_sac-s1", n, 1, True, 300_000, "report", state_only=True)
+        for n in (1, 10)
+    ]
+)
 UNLISTED = [
     Cell(env, env, n, 1, True, budget, "report", config="defaults")
     for env, budget in (

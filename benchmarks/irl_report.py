@@ -275,19 +275,24 @@ def grid_tables(grid_rows: list[dict[str, Any]], images: Path | None = None) -> 
     state = [r for r in grid_rows if r.get("state_only") and not r.get("quick")]
     if state:
         paper = {("CartPole-v1", 1): "452 +- 50", ("CartPole-v1", 10): "485 +- 25", ("LunarLander-v3", 1): "20 +- 102",
-                 ("LunarLander-v3", 10): "220 +- 69"}  # fmt: skip
+                 ("LunarLander-v3", 10): "220 +- 69", ("Hopper-v5", 1): "2507", ("Hopper-v5", 10): "3465"}  # fmt: skip
         lines = [
             "| env | demos | setting | final return | best-of-training | normalised final | seeds | paper |",
             "|---|---|---|---|---|---|---|---|",
         ]
         # the library defaults first in each cell, then runs of other settings (or of earlier defaults), by name
         for key in sorted(
-            {(r["env_id"], r["n_demos"], r["budget"], r["variant"]) for r in state},
+            {(r["env_id"], r["n_demos"], r["budget"], r["variant"], r.get("config", "defaults")) for r in state},
             key=lambda k: (*k[:3], k[3] != "default", k[3]),
         ):
-            rs = [r for r in state if (r["env_id"], r["n_demos"], r["budget"], r["variant"]) == key]
+            rs = [
+                r for r in state if (r["env_id"], r["n_demos"], r["budget"], r["variant"], r.get("config", "defaults")) == key
+            ]
             best, normalised = np.mean([r["best_return"] for r in rs]), np.mean([r["normalised_final"] for r in rs])
-            setting = "defaults" if key[3] == "default" else f"`{key[3]}`"
+            if key[4] == "defaults":  # the library defaults, or a setting that differs from them
+                setting = "defaults" if key[3] == "default" else f"`{key[3]}`"
+            else:  # the env's hyperparams/iq.yml entry, or a setting that differs from it
+                setting = "hyperparams/iq.yml" if key[3] == "default" else f"hyperparams/iq.yml, `{key[3]}`"
             lines.append(f"| {key[0]} | {key[1]} | {setting} | {_mean_std([r['final_return'] for r in rs])} | {best:.1f} | "
                          f"{normalised:.2f} | {len(rs)} | {paper.get(key[:2], '-')} |")  # fmt: skip
         out["state"] = lines

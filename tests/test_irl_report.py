@@ -136,6 +136,19 @@ def test_the_state_only_table_keeps_the_defaults_apart_from_earlier_defaults():
     assert len(lines) == 4
 
 
+def test_the_state_only_table_names_an_entry_of_the_yaml_and_keeps_it_apart_from_the_defaults():
+    def row(config: str, final: float) -> dict:
+        return dict(env_id="Hopper-v5", n_demos=1, budget=300_000, variant="default", seed=0, state_only=True, config=config,
+                    split="report", online=True, final_return=final, best_return=final, normalised_final=final / 3000,
+                    method="iq")  # fmt: skip
+
+    lines = irl_report.grid_tables([row("yaml", 2400.0), row("defaults", 600.0)])["state"]
+    assert {line.split(" | ")[2] for line in lines[2:]} == {"hyperparams/iq.yml", "defaults"}
+    assert any(
+        line.startswith("| Hopper-v5 | 1 | hyperparams/iq.yml | 2400.0 +- 0.0 |") and "| 2507 |" in line for line in lines
+    )
+
+
 def test_the_loop_table_keeps_iq_learn_settings_apart():
     def row(method: str, seed: int, mean: float, action: int, overrides: dict | None = None) -> dict:
         extra = {"iq_overrides": overrides} if overrides else {}
