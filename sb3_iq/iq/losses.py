@@ -336,7 +336,7 @@ def cloning_regularised_actor_loss(
     expert_actions: th.Tensor,
     weight: float,
 ) -> th.Tensor:
-    """SAC's actor loss with behavioural cloning added, in TD3+BC's form (Fujimoto and Gu, 2021, Eq. 3).
+    """SAC's actor loss with behavioural cloning added, in TD3+BC's form (Fujimoto and Gu, 2021).
 
     ``E[alpha log pi(a|s) - Q(s, a)] / E|Q(s, a)| + weight * E[(mu(s_E) - a_E)^2]``: the SAC term is measured in units
     of the batch's mean |Q| (held fixed, not differentiated), so that ``weight`` weighs cloning against it whatever the
