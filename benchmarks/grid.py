@@ -145,7 +145,7 @@ MUJOCO = [
 #: Hopper's first expert, on whose demos the MuJoCo entries of hyperparams/iq.yml were chosen: options that might change
 #: those entries (an averaged acting policy, ...) are tried here before any report cell.
 MUJOCO_TUNE = [Cell("Hopper-v5", "Hopper-v5", 1, 1, True, 300_000, "tune")]
-#: Table 8 of the paper: imitation from the expert's states alone (online, whole demos, library defaults)
+#: Table 8 of the paper: imitation from the expert's states alone (online, whole demos; library defaults but on Hopper)
 STATE_ONLY = (
     [
         Cell("CartPole-v1", "CartPole-v1_ppo-s1", n, 1, True, 50_000, "report", config="defaults", state_only=True)

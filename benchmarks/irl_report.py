@@ -280,14 +280,13 @@ def grid_tables(grid_rows: list[dict[str, Any]], images: Path | None = None) -> 
             "| env | demos | setting | final return | best-of-training | normalised final | seeds | paper |",
             "|---|---|---|---|---|---|---|---|",
         ]
+
+        def cell_of(row: dict[str, Any]) -> tuple[Any, ...]:
+            return row["env_id"], row["n_demos"], row["budget"], row["variant"], row.get("config", "defaults")
+
         # the library defaults first in each cell, then runs of other settings (or of earlier defaults), by name
-        for key in sorted(
-            {(r["env_id"], r["n_demos"], r["budget"], r["variant"], r.get("config", "defaults")) for r in state},
-            key=lambda k: (*k[:3], k[3] != "default", k[3]),
-        ):
-            rs = [
-                r for r in state if (r["env_id"], r["n_demos"], r["budget"], r["variant"], r.get("config", "defaults")) == key
-            ]
+        for key in sorted({cell_of(r) for r in state}, key=lambda k: (*k[:3], k[3] != "default", k[3])):
+            rs = [r for r in state if cell_of(r) == key]
             best, normalised = np.mean([r["best_return"] for r in rs]), np.mean([r["normalised_final"] for r in rs])
             if key[4] == "defaults":  # the library defaults, or a setting that differs from them
                 setting = "defaults" if key[3] == "default" else f"`{key[3]}`"

@@ -328,32 +328,35 @@ def bound_q(q_values: th.Tensor, bound: float) -> th.Tensor:
     return bound * th.tanh(q_values / bound)
 
 
+def cloning_error(actor_actions: th.Tensor, expert_actions: th.Tensor) -> th.Tensor:
+    """Behavioural cloning's squared error, ``E[(mu(s_E) - a_E)^2]`` over rows and action dimensions (TD3+BC's).
+
+    :param actor_actions: (n_expert, act_dim) the actor's deterministic actions in the demo states
+    :param expert_actions: (n_expert, act_dim) the demos' actions there, in the actor's [-1, 1] scale
+    :return: scalar
+    """
+    return ((actor_actions - expert_actions) ** 2).mean()
+
+
 def cloning_regularised_actor_loss(
-    temperature: th.Tensor | float,
-    log_prob: th.Tensor,
-    q_values: th.Tensor,
-    actor_expert_actions: th.Tensor,
-    expert_actions: th.Tensor,
-    weight: float,
+    temperature: th.Tensor | float, log_prob: th.Tensor, q_values: th.Tensor, cloning: th.Tensor, weight: float
 ) -> th.Tensor:
     """SAC's actor loss with behavioural cloning added, in TD3+BC's form (Fujimoto and Gu, 2021).
 
-    ``E[alpha log pi(a|s) - Q(s, a)] / E|Q(s, a)| + weight * E[(mu(s_E) - a_E)^2]``: the SAC term is measured in units
-    of the batch's mean |Q| (held fixed, not differentiated), so that ``weight`` weighs cloning against it whatever the
-    scale of the Q-values; TD3+BC's lambda = 2.5 is ``weight`` = 0.4. Adam's step divides out most of a scale that
-    changes slowly, so the SAC term moves the actor much as the plain SAC loss does.
+    ``E[alpha log pi(a|s) - Q(s, a)] / E|Q(s, a)| + weight * cloning``: the SAC term is measured in units of the
+    batch's mean |Q| (held fixed, not differentiated), so that ``weight`` weighs cloning against it whatever the scale
+    of the Q-values; TD3+BC's lambda = 2.5 is ``weight`` = 0.4. Adam's step divides out most of a scale that changes
+    slowly, so the SAC term moves the actor much as the plain SAC loss does.
 
     :param temperature: alpha
     :param log_prob: (batch,) log pi(a|s) of the actions a ~ pi, with gradient
     :param q_values: (batch,) Q(s, a) of the same actions (the min over the critics)
-    :param actor_expert_actions: (n_expert, act_dim) the actor's deterministic actions in the demo states
-    :param expert_actions: (n_expert, act_dim) the demos' actions there, in the actor's [-1, 1] scale
+    :param cloning: scalar, :func:`cloning_error` of the actor on the batch's demo rows
     :param weight: the cloning weight (>= 0)
     :return: scalar
     """
     scale = q_values.detach().abs().mean().clamp_min(1e-6)
-    sac_term = (temperature * log_prob - q_values).mean() / scale
-    return sac_term + weight * ((actor_expert_actions - expert_actions) ** 2).mean()
+    return (temperature * log_prob - q_values).mean() / scale + weight * cloning
 
 
 def temperature_loss(log_temperature: th.Tensor, log_prob: th.Tensor, target_entropy: float) -> th.Tensor:

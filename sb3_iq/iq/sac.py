@@ -166,10 +166,10 @@ class IQLearnSAC(IQLearn):
                 # and the demos' actions cloned in the demo states (TD3+BC's form): (n_expert, act_dim)
                 n = batch.n_expert
                 mean_actions = self.actor(head_obs(batch.observations, n), deterministic=True)
+                terms["actor_bc_loss"] = losses.cloning_error(mean_actions, batch.actions[:n])
                 actor_loss = losses.cloning_regularised_actor_loss(
-                    temperature, log_prob_s, q_pi_min, mean_actions, batch.actions[:n], bc_weight
+                    temperature, log_prob_s, q_pi_min, terms["actor_bc_loss"], bc_weight
                 )
-                terms["actor_bc_loss"] = ((mean_actions - batch.actions[:n]) ** 2).mean()
             else:
                 actor_loss = (temperature * log_prob_s - q_pi_min).mean()
             terms["actor_loss"] = actor_loss

@@ -170,7 +170,9 @@ def test_cloning_regularised_actor_loss_by_hand():
     # cloning: actions [[0.5, -1], [0, 0]] against [[0, -1], [1, 0]] -> squared errors 0.25, 0, 1, 0 -> mean 0.3125
     log_prob, q = t(-1.0, -3.0).requires_grad_(), t(2.0, -4.0).requires_grad_()
     mine, expert = th.tensor([[0.5, -1.0], [0.0, 0.0]], dtype=th.float64, requires_grad=True), t(0.0, -1.0, 1.0, 0.0)
-    loss = losses.cloning_regularised_actor_loss(0.1, log_prob, q, mine, expert.reshape(2, 2), weight=0.4)
+    cloning = losses.cloning_error(mine, expert.reshape(2, 2))
+    assert cloning.item() == pytest.approx(0.3125)
+    loss = losses.cloning_regularised_actor_loss(0.1, log_prob, q, cloning, weight=0.4)
     assert loss.item() == pytest.approx(0.8 / 3 + 0.4 * 0.3125)
     # the scale is held fixed: dL/dQ is -1 / (batch * mean|Q|), not the derivative of the ratio
     grad_q, grad_mine = th.autograd.grad(loss, [q, mine])
@@ -178,7 +180,7 @@ def test_cloning_regularised_actor_loss_by_hand():
     # cloning pulls each action towards the expert's: 0.4 * 2 * (mine - expert) / 4 elements
     assert grad_mine.flatten().tolist() == pytest.approx([0.1, 0.0, -0.2, 0.0])
     # no cloning: the SAC loss over mean |Q|
-    plain = losses.cloning_regularised_actor_loss(0.1, log_prob, q, mine, expert.reshape(2, 2), weight=0.0)
+    plain = losses.cloning_regularised_actor_loss(0.1, log_prob, q, cloning, weight=0.0)
     assert plain.item() == pytest.approx(0.8 / 3)
 
 
