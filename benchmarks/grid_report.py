@@ -100,10 +100,22 @@ def paper_figure(env: str, n_demos: int, online: bool, method: str) -> str:
     return "" if value is None else f"{value:g}"
 
 
+def _differences(variant: str) -> int:
+    """How many settings a relabelled variant's name says differ from today's defaults (``a=1+b=2``: 2)."""
+    return len(variant.replace(",", "+").split("+"))
+
+
 def superseded(methods: dict[tuple[str, str], list[dict[str, Any]]], method: str, variant: str) -> bool:
-    """Runs of a method's defaults of their time, relabelled when a default changed, in a cell not yet re-run."""
-    runs = methods[(method, variant)]
-    return (method, "default") not in methods and all(r.get("superseded_default") for r in runs)
+    """Runs of a method's most recent defaults of their time, relabelled when a default changed, in a cell not yet
+    re-run: of several generations of earlier defaults, those that differ from today's in the fewest settings."""
+
+    def is_earlier_default(name: str) -> bool:
+        return all(r.get("superseded_default") for r in methods[(method, name)])
+
+    if (method, "default") in methods or not is_earlier_default(variant):
+        return False
+    earlier = [name for (m, name) in methods if m == method and name != "default" and is_earlier_default(name)]
+    return _differences(variant) == min(_differences(name) for name in earlier)
 
 
 def table(groups: dict, keys: list, variants: set[str] | None, with_variant: bool = False) -> list[str]:

@@ -32,3 +32,13 @@ def test_the_summary_shows_a_cells_runs_of_earlier_defaults_only_until_it_is_re_
     lines = grid_report.table(groups, list(groups), {"default"})
     assert any("| IQ-Learn | 0.9 +- 0.0 |" in line for line in lines)
     assert not any("earlier defaults" in line for line in lines)
+
+
+def test_of_several_generations_of_earlier_defaults_the_summary_shows_the_latest():
+    # Relabelled twice: once when one default changed, then again when a second one did
+    oldest = row("iq", "target_clip=none+policy-mean-expert-term", 0.3, superseded_default=True)
+    latest = row("iq", "policy-mean-expert-term", 0.6, superseded_default=True)
+    groups = grid_report.grouped([oldest, latest, row("bc", "default", 0.1)])
+    lines = grid_report.table(groups, list(groups), {"default"})
+    assert any("| IQ-Learn (earlier defaults: policy-mean-expert-term) | 0.6 +- 0.0 |" in line for line in lines)
+    assert not any("0.3 +- 0.0" in line for line in lines)

@@ -17,7 +17,7 @@ def register_envs() -> None:
     """Register the envs with gymnasium (idempotent)."""
     if "sb3_iq/LoopMDP-v0" in gym.registry:
         return
-    # The envs count their own steps: no TimeLimit wrapper, so that the spaces' bounds and episode ends are theirs.
+    # The small MDPs also count their own steps (for use without gym.make) and truncate where their TimeLimit does.
     gym.register("sb3_iq/LoopMDP-v0", entry_point="sb3_iq.envs.loop_mdp:LoopMDP", max_episode_steps=100)
     gym.register("sb3_iq/GridWorld-v0", entry_point="sb3_iq.envs.grid_world:GridWorld", max_episode_steps=30)
     gym.register("sb3_iq/PointMaze-v0", entry_point="sb3_iq.envs.point_maze:PointMaze", max_episode_steps=60)

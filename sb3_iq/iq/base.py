@@ -148,7 +148,8 @@ class IQLearn(OffPolicyAlgorithm):
     :param replay_buffer_class: replay buffer class of the agent's transitions (default: SB3's). One-step buffers
         only: SB3's ``NStepReplayBuffer`` and ``HerReplayBuffer`` are refused
     :param replay_buffer_kwargs: keyword arguments of the replay buffer
-    :param optimize_memory_usage: SB3's memory-efficient replay buffer
+    :param optimize_memory_usage: refused (``True`` raises): SB3's memory-efficient replay buffer stores time limits
+        as terminations, where IQ-Learn's reward needs V(s') (kept for SB3's signature)
     :param n_expert_trajectories: when ``expert_data`` is a file or needs selecting: keep this many whole
         trajectories, chosen by ``seed`` (None: all)
     :param expert_subsample: keep every ``expert_subsample``-th transition of each expert trajectory
@@ -256,9 +257,8 @@ class IQLearn(OffPolicyAlgorithm):
 
     def __new__(cls, policy: Any = None, env: GymEnv | str | None = None, *args: Any, **kwargs: Any) -> IQLearn:
         if not cls.variant_defaults:
-            _, action_space = spaces_from(
-                env, kwargs.get("expert_data"), kwargs.get("observation_space"), kwargs.get("action_space")
-            )
+            expert_data = kwargs.get("expert_data", args[0] if args else None)  # the third argument of __init__
+            _, action_space = spaces_from(env, expert_data, kwargs.get("observation_space"), kwargs.get("action_space"))
             cls = cls._variant_for(action_space)
         return super().__new__(cls)
 

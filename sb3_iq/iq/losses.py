@@ -55,6 +55,22 @@ def soft_value_discrete(q_values: th.Tensor, temperature: th.Tensor | float) -> 
     return temperature * th.logsumexp(q_values / temperature, dim=1)
 
 
+def policy_action_q(q_values: th.Tensor, temperature: th.Tensor | float) -> th.Tensor:
+    """Q(s, a) at one action per row drawn from the soft-Q policy ``softmax(Q(s, .) / alpha)``, held fixed.
+
+    The expert term of state-only imitation (Eq. 16) is ``E_{a~pi}[phi(Q(s, a) - gamma V(s'))]``; ``phi`` of this
+    sample is an unbiased estimate of it for every divergence. ``phi`` of the policy's mean ``E_pi[Q(s, .)]`` is not:
+    for chi^2 it drops ``Var_pi(Q(s, .)) / (4 alpha_chi)``, for the other divergences it is off by Jensen's gap.
+
+    :param q_values: (batch, n_actions)
+    :param temperature: entropy temperature alpha > 0 (scalar)
+    :return: (batch,) with gradient through Q, none through the draw
+    """
+    with th.no_grad():
+        actions = th.distributions.Categorical(logits=q_values / temperature).sample()  # (batch,)
+    return q_values.gather(1, actions.unsqueeze(1)).flatten()
+
+
 def soft_value_continuous(q_values: th.Tensor, log_prob: th.Tensor, temperature: th.Tensor | float) -> th.Tensor:
     """Soft state value of a policy pi, one-sample estimate: ``V(s) = Q(s, a) - alpha log pi(a|s)``, a ~ pi.
 

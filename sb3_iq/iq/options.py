@@ -35,8 +35,11 @@ def check_options(model: IQLearn) -> None:
         raise ValueError(f"target_update_interval must be >= 1, got {model.target_update_interval}")
     if not 0 < model.tau <= 1:
         raise ValueError(f"tau must be in (0, 1], got {model.tau}")
-    if isinstance(model.ent_coef, str) and not model.ent_coef.startswith("auto"):
-        raise ValueError(f"ent_coef must be a positive float, 'auto' or 'auto_<init>', got {model.ent_coef!r}")
+    if isinstance(model.ent_coef, str) and not _is_auto_ent_coef(model.ent_coef):
+        raise ValueError(
+            f"ent_coef must be a positive float, 'auto' or 'auto_<init>' with a float <init> > 0 (e.g. 'auto_0.1'), "
+            f"got {model.ent_coef!r}"
+        )
     if not isinstance(model.ent_coef, str) and float(model.ent_coef) <= 0:
         raise ValueError(f"ent_coef must be > 0, got {model.ent_coef}")
     check_replay_buffer_class(model.replay_buffer_class)
@@ -75,6 +78,20 @@ def check_options(model: IQLearn) -> None:
         raise ValueError("terminal_value='soft' is alpha H_max / (1 - gamma): it needs gamma < 1")
     if model.terminal_value == "learned" and model.gamma >= 1:
         raise ValueError("terminal_value='learned' learns (1 - gamma) V of the absorbing state: it needs gamma < 1")
+    if model.gamma >= 1 and model.divergence == "tv":
+        raise ValueError("divergence='tv' bounds Q by (r_max + alpha H_max) / (1 - gamma): it needs gamma < 1")
+    if model.gamma >= 1 and model.target_clip == "auto":
+        raise ValueError(
+            "target_clip='auto' clips V(s') at (r_max + alpha H_max) / (1 - gamma): it needs gamma < 1; pass "
+            "target_clip='none' or a bound"
+        )
+    if model.optimize_memory_usage:
+        # SB3's memory-efficient buffer keeps no next observations, and refuses to tell time limits from terminations
+        raise ValueError(
+            "optimize_memory_usage=True: SB3's memory-efficient replay buffer works only with "
+            "handle_timeout_termination=False, which stores every time limit as a termination, and IQ-Learn's reward "
+            "r = Q(s, a) - gamma V(s') would then take V(s') = 0 at each. Use optimize_memory_usage=False (the default)"
+        )
     clip = model.target_clip
     if clip is not None and clip != "auto" and (isinstance(clip, str) or not float(clip) > 0):
         raise ValueError(f"target_clip must be a number > 0, 'auto', 'none' or None, got {model.target_clip!r}")
@@ -106,6 +123,17 @@ def check_options(model: IQLearn) -> None:
         raise ValueError(
             f"offline_warmup_steps={warmup} warms an online run up on the demos alone: offline, every step is such a step"
         )
+
+
+def _is_auto_ent_coef(ent_coef: str) -> bool:
+    """``"auto"``, or ``"auto_<init>"`` with ``<init>`` a float > 0 (SAC's spelling of a learned temperature)."""
+    if ent_coef == "auto":
+        return True
+    prefix, _, init = ent_coef.partition("_")
+    try:
+        return prefix == "auto" and float(init) > 0
+    except ValueError:
+        return False
 
 
 def check_batch_size(batch_size: Any) -> None:

@@ -100,10 +100,10 @@ class IQLearnSoftQ(IQLearn):
                 initial_values = losses.soft_value_discrete(q_all[-batch_size_of(initial_obs) :], temperature)
             q_sa = q_s.gather(1, actions).flatten()  # (2B,)
             if self.state_only:
-                # Eq. 16: the expert's states with the policy's actions, E_{a~pi}[Q(s, a)] (pi held fixed)
+                # Eq. 16: E_{a~pi}[phi(Q(s, a) - gamma V(s'))] at the expert's states, one action drawn from pi per
+                # state as the SAC-style variant does (phi of the policy's mean Q would be biased: see policy_action_q)
                 n = batch.n_expert
-                pi = th.softmax(q_s[:n].detach() / temperature, dim=1)
-                q_sa = th.cat([(pi * q_s[:n]).sum(dim=1), q_sa[n:]])
+                q_sa = th.cat([losses.policy_action_q(q_s[:n], temperature), q_sa[n:]])
             terminal_value, terminal_value_target = None, None
             if self.terminal_value == "learned":
                 terminal_value = terminal_value_of(self.q_net, self.gamma)

@@ -30,6 +30,39 @@ def test_gamma_must_be_in_zero_one(gamma, cartpole_demos):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, gamma=gamma)
 
 
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(divergence="tv"), r"divergence='tv' bounds Q by .* it needs gamma < 1"),
+        (dict(target_clip="auto"), r"target_clip='auto' clips V\(s'\) .* it needs gamma < 1; pass target_clip='none'"),
+    ],
+)
+def test_gamma_one_is_refused_where_a_bound_divides_by_one_minus_gamma(kwargs, match, cartpole_demos):
+    common = dict(expert_data=cartpole_demos, online=False, gamma=1.0)
+    with pytest.raises(ValueError, match=match):
+        IQLearn("MlpPolicy", "CartPole-v1", **common, **kwargs)
+    assert IQLearn("MlpPolicy", "CartPole-v1", **common, target_clip="none").gamma == 1.0
+
+
+def test_the_memory_efficient_replay_buffer_is_refused(pendulum_demos):
+    # It stores every time limit as a termination: V(s') = 0 where the episode was only cut off.
+    with pytest.raises(ValueError, match=r"optimize_memory_usage=True: .* handle_timeout_termination=False"):
+        IQLearn("MlpPolicy", "Pendulum-v1", expert_data=pendulum_demos, optimize_memory_usage=True)
+
+
+@pytest.mark.parametrize("ent_coef", ["auto_x", "automatic", "auto_", "auto_-0.1", "0.1"])
+def test_a_malformed_ent_coef_string_is_named(ent_coef, cartpole_demos):
+    with pytest.raises(ValueError, match=rf"ent_coef must be a positive float, 'auto' or 'auto_<init>' .* got {ent_coef!r}"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, ent_coef=ent_coef)
+    assert IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, ent_coef="auto_0.1").log_ent_coef is not None
+
+
+def test_expert_data_may_be_the_third_positional_argument(cartpole_demos, pendulum_demos):
+    # Without an env the variant comes from the demos' spaces, wherever the demos are passed.
+    assert type(IQLearn("MlpPolicy", None, cartpole_demos, online=False)).__name__ == "IQLearnSoftQ"
+    assert type(IQLearn("MlpPolicy", None, pendulum_demos, online=False)).__name__ == "IQLearnSAC"
+
+
 def test_gamma_zero_trains(cartpole_demos):
     """gamma = 0 drops the dynamics from the objective (Appendix E.2's ablation): allowed, and it trains."""
     model = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=False, gamma=0.0, batch_size=8)

@@ -228,3 +228,25 @@ def test_offline_chi2_objective_is_scaled_cloning_plus_a_zero_reward_soft_td_err
     nll = -th.log_softmax(q / alpha, dim=1).gather(1, actions[:, None]).flatten()
     expected = (alpha * nll).mean() + ((q_sa - gamma * next_values) ** 2).mean() / (4 * alpha_chi)
     assert th.allclose(loss, expected)
+
+
+def test_policy_action_q_makes_phi_of_it_an_unbiased_estimate_of_eq16s_expert_term():
+    # Two states, softmax policy at alpha = 1: pi(.|s0) = (1/(1+e), e/(1+e)), pi(.|s1) = (e^3/(1+e^3), 1/(1+e^3)).
+    q = th.tensor([[0.0, 1.0], [2.0, -1.0]], dtype=th.float64, requires_grad=True)
+    pi = th.softmax(q.detach(), dim=1)
+    next_value = 0.5
+
+    def phi(x: th.Tensor) -> th.Tensor:
+        return losses.phi(x, "chi2", alpha_chi=0.5)  # x - x^2 / 2
+
+    exact = (pi * phi(q.detach() - next_value)).sum(dim=1)  # E_pi[phi(Q(s, a) - V')], per state
+    of_the_mean = phi((pi * q.detach()).sum(dim=1) - next_value)  # the biased form: phi(E_pi[Q] - V')
+    th.manual_seed(0)
+    draws = 40_000
+    sampled = losses.policy_action_q(q.repeat(draws, 1), 1.0).view(draws, 2)  # (draws, states)
+    estimate = phi(sampled.detach() - next_value).mean(dim=0)
+    assert th.allclose(estimate, exact, atol=0.01)
+    assert (exact - of_the_mean).abs().min() > 0.05  # chi^2: apart by Var_pi(Q) / (4 alpha_chi), 0.098 and 0.203
+    assert set(sampled.detach().flatten().tolist()) <= set(q.detach().flatten().tolist())
+    sampled.sum().backward()  # gradient through Q at the drawn actions only
+    assert q.grad is not None and th.isclose(q.grad.sum(), th.tensor(float(2 * draws), dtype=th.float64))

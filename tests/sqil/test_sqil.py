@@ -53,6 +53,13 @@ def test_sqil_is_online_only(cartpole_demos):
         SQIL("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=False)
 
 
+@pytest.mark.parametrize("env_id, demos_name", [("CartPole-v1", "cartpole_demos"), ("Pendulum-v1", "pendulum_demos")])
+def test_sqil_refuses_demos_without_actions(env_id, demos_name, request):
+    states = request.getfixturevalue(demos_name).without_actions()
+    with pytest.raises(ValueError, match=r"expert_data: SQIL labels the expert's \(s, a\) pairs .* needs the demos' actions"):
+        SQIL("MlpPolicy", env_id, expert_data=states)
+
+
 def test_loss_by_hand(cartpole_demos):
     model = SQIL("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, gamma=0.5, policy_kwargs=dict(TINY))
     q_sa = th.tensor([1.0, 2.0, 0.5, -1.0])
