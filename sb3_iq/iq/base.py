@@ -252,6 +252,8 @@ class IQLearn(OffPolicyAlgorithm):
     policy_aliases: ClassVar[dict[str, type[Any]]] = {}
     #: Values used for the arguments left as ``None``, per variant (empty on the classes that pick a variant).
     variant_defaults: ClassVar[dict[str, Any]] = {}
+    #: The error for demos without actions, on an algorithm that cannot learn from states alone (None: it can).
+    state_only_refusal: ClassVar[str | None] = None
 
     expert_buffer: ExpertReplayBuffer | ExpertDictReplayBuffer | None
 
@@ -518,23 +520,25 @@ class IQLearn(OffPolicyAlgorithm):
             jitter = getattr(self, "expert_subsample_jitter", False)  # absent from models saved by sb3-iq 0.1.0
             data = selected.subsample(self.expert_subsample, jitter=jitter, seed=seed)
         # Eq. 16: without the expert's actions the expert term takes the policy's own actions in the expert's states
-        self.state_only = not data.has_actions
-        if self.state_only and not self.online:
+        state_only = not data.has_actions  # set on the model only once every check has passed
+        if state_only and self.state_only_refusal is not None:
+            raise ValueError(self.state_only_refusal)
+        if state_only and not self.online:
             raise ValueError(
                 "the demonstrations hold states alone (no 'acts'): state-only imitation (Eq. 16) needs the agent's own "
                 "transitions and is online only; pass online=True, or demos with actions"
             )
-        if self.state_only and self._gradient_penalty_form() != "none":
+        if state_only and self._gradient_penalty_form() != "none":
             raise ValueError(
                 f"gradient_penalty={self._gradient_penalty_form()!r} (divergence={self.divergence!r}) interpolates expert "
                 "actions, which state-only demos do not have"
             )
-        if self.state_only and getattr(self, "actor_bc_weight", 0.0) > 0:  # absent from models saved before it
+        if state_only and getattr(self, "actor_bc_weight", 0.0) > 0:  # absent from models saved before it
             raise ValueError(
                 f"actor_bc_weight={self.actor_bc_weight!r} clones the demos' actions, which state-only demos (no 'acts') "
                 "do not have: use actor_bc_weight=0"
             )
-        if self.state_only and self.value_term == "expert":
+        if state_only and self.value_term == "expert":
             # -E_E[E_pi Q(s, .) - gamma V(s')] + E_E[V(s) - gamma V(s')] = E_E[V(s) - E_pi Q(s, .)]: the policy's
             # entropy at the expert's states, whatever the policy does; only the agent's samples tell it apart.
             raise ValueError(
@@ -548,11 +552,11 @@ class IQLearn(OffPolicyAlgorithm):
                 "demo transitions (they are drawn with replacement). That is fine, but a smaller batch costs less.",
                 stacklevel=2,
             )
-        self.expert_data = expert_data
         # "v0" needs the trajectories' true first states, which a jittered subsample need not keep.
-        self.expert_buffer = make_expert_buffer(
+        expert_buffer = make_expert_buffer(
             data, self.observation_space, self.action_space, device=self.device, initial_obs=selected.initial_obs
         )
+        self.expert_data, self.expert_buffer, self.state_only = expert_data, expert_buffer, state_only
 
     def _excluded_save_params(self) -> list[str]:
         # The demonstrations are data, not model: they are not pickled into the zip.

@@ -33,6 +33,13 @@ class SQIL(IQLearn):
     lr 3e-4, batch 256 per source, soft target updates with tau 0.005; temperature 0.01.
     """
 
+    # IQ-Learn would put the policy's own actions in the expert's states; labelled 1, those would reward whatever the
+    # policy does there, and nothing would be imitated.
+    state_only_refusal: ClassVar[str | None] = (
+        "expert_data: SQIL labels the expert's (s, a) pairs with reward 1 and needs the demos' actions ('acts'); these "
+        "demos hold states alone. Use IQLearn for state-only imitation"
+    )
+
     def __init__(
         self,
         policy: str | type[Any],
@@ -114,16 +121,6 @@ class SQIL(IQLearn):
         if isinstance(action_space, spaces.Box):
             return SQILSAC
         raise ValueError(f"{cls.__name__} supports Discrete and Box action spaces, not {action_space}")
-
-    def set_expert_data(self, expert_data: ExpertDataLike) -> None:
-        super().set_expert_data(expert_data)
-        if self.state_only:
-            # IQ-Learn would put the policy's own actions in the expert's states; labelled 1, those would reward
-            # whatever the policy does there, and nothing would be imitated.
-            raise ValueError(
-                "expert_data: SQIL labels the expert's (s, a) pairs with reward 1 and needs the demos' actions ('acts'); "
-                "these demos hold states alone. Use IQLearn for state-only imitation"
-            )
 
     def _critic_objective(
         self,

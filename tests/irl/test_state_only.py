@@ -44,6 +44,12 @@ def test_state_only_trains_online_and_recovers_rewards_of_states(env_id, demos_n
 def test_state_only_offline_is_refused(cartpole_demos):
     with pytest.raises(ValueError, match=r"state-only imitation .* is online only"):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos.without_actions(), online=False)
+    # refused demos given to a model leave its demos as they were
+    model = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=False, policy_kwargs=TINY)
+    buffer = model.expert_buffer
+    with pytest.raises(ValueError, match=r"state-only imitation .* is online only"):
+        model.set_expert_data(cartpole_demos.without_actions())
+    assert not model.state_only and model.expert_buffer is buffer and model.expert_data is cartpole_demos
 
 
 @pytest.mark.parametrize("env_id, demos_name", [("CartPole-v1", "cartpole_demos"), ("Pendulum-v1", "pendulum_demos")])
