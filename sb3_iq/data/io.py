@@ -410,7 +410,8 @@ def from_authors_dict(
       ``max_episode_steps``, ``terminated`` when it is shorter; without ``max_episode_steps``, it is as
       ``unknown_ends`` says (``"raise"``: a ``ValueError``);
     * a last row without ``done`` is ``truncated`` (the trajectory was cut);
-    * a ``done`` flag before the last row of a trajectory is an error.
+    * a ``done`` flag before the last row of a trajectory is an error (Atari life losses: split such trajectories
+      at them first, one per life).
 
     ``dones`` may be bools or the numbers 0/1.
 
@@ -462,7 +463,11 @@ def from_authors_dict(
         if np.any(early):
             row = int(np.flatnonzero(early)[0])
             traj = int(np.searchsorted(last_rows, row))
-            raise ValueError(f"field 'dones': trajectory {traj} has a done flag before its last row (at row {row})")
+            raise ValueError(
+                f"field 'dones': trajectory {traj} has a done flag before its last row (at row {row}). A trajectory is"
+                " one episode here; if these flags mark lives lost (an Atari agent recorded with EpisodicLifeEnv), split"
+                " each trajectory at them, one per life, with its 'lengths' to match, before loading"
+            )
         if max_episode_steps is not None:
             at_limit = lengths == max_episode_steps
         else:

@@ -557,7 +557,7 @@ def test_authors_errors(tmp_path: Path) -> None:
         load(d)
     d = authors_dict()
     d["dones"][1][2] = True
-    with pytest.raises(ValueError, match="field 'dones': trajectory 1 has a done flag before its last row"):
+    with pytest.raises(ValueError, match=r"field 'dones': trajectory 1 has a done flag before its last row .*one per life"):
         load(d)
     d = authors_dict()
     d["dones"][1][2] = 0.5
