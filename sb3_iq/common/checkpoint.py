@@ -281,10 +281,16 @@ def load_checkpoint(
     if restored_env is not None:
         model.set_env(restored_env, force_reset=False)
     elif env is not None:
-        if state["vec_normalize"] is not None and unwrap_vec_normalize(env) is None:
+        if state["vec_normalize"] is not None:
             saved: VecNormalize = pickle.loads(state["vec_normalize"])
-            saved.set_venv(env)
-            env = saved
+            present = unwrap_vec_normalize(env)
+            if present is None:
+                saved.set_venv(env)
+                env = saved
+            else:
+                # RL Zoo hands a resumed run a VecNormalize of its own (new, or from the last best evaluation's
+                # vecnormalize.pkl): the statistics the run had reached at this checkpoint go into it.
+                present.obs_rms, present.ret_rms = saved.obs_rms, saved.ret_rms
         model.set_env(env, force_reset=True)
     if files["replay_buffer"].is_file() and hasattr(model, "load_replay_buffer"):
         model.load_replay_buffer(files["replay_buffer"])

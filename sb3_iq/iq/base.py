@@ -39,6 +39,7 @@ from sb3_iq.iq.options import (
     check_options,
     check_replay_buffer_class,
     default_gradient_penalty,
+    resolve_actor_learning_rate,
     resolve_target_clip,
     resolve_weight_decay,
 )
@@ -135,7 +136,8 @@ class IQLearn(OffPolicyAlgorithm):
         Offline, ``total_timesteps`` of :meth:`learn` counts gradient steps and the env is never stepped
     :param learning_rate: learning rate of the critic (Q-network), constant or a schedule of the progress
         remaining (from 1 to 0)
-    :param actor_learning_rate: learning rate of the actor (SAC-style variant only)
+    :param actor_learning_rate: learning rate of the actor (SAC-style variant only), constant or a schedule; RL Zoo's
+        ``"lin_<x>"`` strings are read as its linear schedule from x to 0
     :param buffer_size: size of the agent's replay buffer (online only; allocated when training starts)
     :param learning_starts: env steps of uniformly random actions before the first update (online)
     :param batch_size: minibatch size *per source*: each update samples this many expert and (online) this
@@ -283,7 +285,7 @@ class IQLearn(OffPolicyAlgorithm):
         expert_data: ExpertDataLike | None = None,
         online: bool = True,
         learning_rate: float | Schedule | None = None,
-        actor_learning_rate: float | Schedule | None = None,
+        actor_learning_rate: float | Schedule | str | None = None,
         buffer_size: int = 1_000_000,
         learning_starts: int = 1000,
         batch_size: int | None = None,
@@ -364,7 +366,7 @@ class IQLearn(OffPolicyAlgorithm):
             self.n_envs = 1
         #: The class that saved a model zip (checked by :meth:`load`).
         self.sb3_iq_class = type(self).__name__
-        self.actor_learning_rate = (
+        self.actor_learning_rate = resolve_actor_learning_rate(
             actor_learning_rate if actor_learning_rate is not None else defaults.get("actor_learning_rate")
         )
         self.expert_data = expert_data
@@ -937,7 +939,18 @@ class IQLearn(OffPolicyAlgorithm):
             super().save(file, exclude=exclude, include=include)  # type: ignore[arg-type]
 
     def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
-        """SB3's ``save_replay_buffer``, written atomically (``.pkl`` appended to a path without a suffix)."""
+        """SB3's ``save_replay_buffer``, written atomically (``.pkl`` appended to a path without a suffix).
+
+        A model without a replay buffer (offline, or online before training) writes nothing and warns, where SB3 raises:
+        RL Zoo's ``--save-replay-buffer`` then ends an offline run as it ends without the flag.
+        """
+        if self.replay_buffer is None:
+            warnings.warn(
+                f"{path}: no replay buffer written: this model has none (offline training never fills one; online, it "
+                "is allocated when training starts)",
+                stacklevel=2,
+            )
+            return
         if not isinstance(path, str | pathlib.Path):
             super().save_replay_buffer(path)
             return

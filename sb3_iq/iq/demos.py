@@ -70,9 +70,14 @@ def select_expert_data(
                 "on load, so it is not opened from a path here. If you trust the file, load it yourself with "
                 "ExpertData.load(path, allow_pickle=True, env=env) and pass the ExpertData, or .save() it as .npz once"
             )
-        return ExpertData.load(
-            resolve_path(expert_data), n_trajectories=n_trajectories, seed=seed, max_episode_steps=max_episode_steps
-        )
+        try:
+            path = resolve_path(expert_data)
+        except FileNotFoundError as err:
+            raise FileNotFoundError(
+                f"expert_data={str(expert_data)!r}: {err}. Record demos with `python -m sb3_iq.zoo record-expert` (or "
+                "ExpertData.collect) and pass their file; through RL Zoo: -params expert_data:\"'path/to/demos.npz'\""
+            ) from err
+        return ExpertData.load(path, n_trajectories=n_trajectories, seed=seed, max_episode_steps=max_episode_steps)
     if isinstance(expert_data, ExpertData):
         data = expert_data
     elif isinstance(expert_data, Sequence) and len(expert_data) > 0 and hasattr(expert_data[0], "acts"):

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.buffers import NStepReplayBuffer
+from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 
 from sb3_iq.iq import losses
@@ -173,6 +174,27 @@ def resolve_weight_decay(weight_decay: float | None, policy_kwargs: dict[str, An
             f"weight_decay={weight_decay} and policy_kwargs['optimizer_kwargs']['weight_decay']={given} disagree: give one"
         )
     return float(weight_decay)
+
+
+def resolve_actor_learning_rate(value: Any) -> Any:
+    """The actor's learning rate: a number, a schedule, None (the variant's default), or RL Zoo's ``"lin_<x>"``.
+
+    RL Zoo turns ``lin_<x>`` strings into linear schedules for ``learning_rate`` only, so ``actor_learning_rate:
+    lin_3e-5`` in a YAML arrives here as the string; it means the same schedule, ``x`` times the progress remaining.
+    """
+    if not isinstance(value, str):
+        return value
+    head, _, rest = value.partition("_")
+    try:
+        initial = float(rest) if head == "lin" else None
+    except ValueError:
+        initial = None
+    if initial is None or not initial > 0:
+        raise ValueError(
+            f"actor_learning_rate={value!r}: expected a number, a schedule, or 'lin_<x>' (RL Zoo's linear schedule from "
+            "x > 0 down to 0)"
+        )
+    return LinearSchedule(initial, 0.0, 1.0)
 
 
 def check_gamma(gamma: Any) -> None:

@@ -23,19 +23,20 @@ def register() -> None:
 
     ``ALGOS["iq"]`` is :class:`sb3_iq.IQLearn`; ``HYPERPARAMS_SAMPLER["iq"]`` and ``HYPERPARAMS_CONVERTER["iq"]``
     are :func:`sb3_iq.zoo.hyperparams_opt.sample_iq_params` and :func:`~sb3_iq.zoo.hyperparams_opt.convert_iq_params`;
-    ``--save-freq`` and ``-i`` of ``--algo iq`` save and resume whole checkpoints (:mod:`sb3_iq.zoo.resume`).
+    ``--save-freq`` and ``-i`` of ``--algo iq`` save and resume whole checkpoints (:mod:`sb3_iq.zoo.resume`), and
+    ``-optimize`` prunes a trial whose sampled hyperparameters the model refuses (:func:`~sb3_iq.zoo.hyperparams_opt.install`).
     """
     from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER, HYPERPARAMS_SAMPLER
     from rl_zoo3.utils import ALGOS
 
     from sb3_iq.iq import IQLearn
-    from sb3_iq.zoo import resume
-    from sb3_iq.zoo.hyperparams_opt import convert_iq_params, sample_iq_params
+    from sb3_iq.zoo import hyperparams_opt, resume
 
     ALGOS[ALGO_NAME] = IQLearn
-    HYPERPARAMS_SAMPLER[ALGO_NAME] = sample_iq_params
-    HYPERPARAMS_CONVERTER[ALGO_NAME] = convert_iq_params
+    HYPERPARAMS_SAMPLER[ALGO_NAME] = hyperparams_opt.sample_iq_params
+    HYPERPARAMS_CONVERTER[ALGO_NAME] = hyperparams_opt.convert_iq_params
     resume.install(ALGO_NAME)
+    hyperparams_opt.install(ALGO_NAME)
 
 
 __all__ = ["ALGO_NAME", "DEFAULT_CONFIG", "REPO_ROOT", "register"]

@@ -7,7 +7,8 @@ changes three methods of RL Zoo's ``ExperimentManager`` (other algorithms are le
 - ``create_callbacks``: the ``CheckpointCallback`` becomes :class:`sb3_iq.common.checkpoint.ResumableCheckpointCallback`
   (same folder, same ``rl_model_<N>_steps.zip`` names, plus the replay buffer and state files beside them);
 - ``_load_pretrained_agent``: ``-i`` on such a checkpoint loads it with :func:`sb3_iq.common.checkpoint.load_checkpoint`
-  (model, optimisers, replay buffer, ``VecNormalize`` statistics, counters, random generators, demos);
+  (model, optimisers, replay buffer, ``VecNormalize`` statistics, counters, random generators, demos, and the seed
+  that chose them, whatever ``--seed`` the new command has);
 - ``learn``: a resumed run trains the steps left to ``-n`` / ``n_timesteps``, counting on from the checkpoint.
 
 Offline runs then end exactly where an uninterrupted run ends. Online runs go on in a new episode of RL Zoo's new env
@@ -65,10 +66,11 @@ def install(algo_name: str) -> None:
             return load_pretrained_agent(self, hyperparams, env)  # a plain model zip: RL Zoo's -i, as it is
         print(f"Resuming from the checkpoint {self.trained_agent}")
         kwargs = {key: value for key, value in hyperparams.items() if key not in ("policy", "policy_kwargs")}
+        # No seed=: the checkpoint's seed is kept. It chose the run's demos (trajectories, jitter), which loading
+        # chooses again from it, and RL Zoo's default --seed -1 draws a new one on every command.
         model = load_checkpoint(
             self.trained_agent,
             env=env,
-            seed=self.seed,
             tensorboard_log=self.tensorboard_log,
             verbose=self.verbose,
             device=self.device,

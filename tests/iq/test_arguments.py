@@ -57,6 +57,16 @@ def test_a_malformed_ent_coef_string_is_named(ent_coef, cartpole_demos):
     assert IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, ent_coef="auto_0.1").log_ent_coef is not None
 
 
+def test_rl_zoo_s_linear_schedule_string_works_for_the_actor_learning_rate(pendulum_demos):
+    # RL Zoo converts "lin_<x>" for learning_rate only: actor_learning_rate arrives as the string
+    model = IQLearn("MlpPolicy", "Pendulum-v1", expert_data=pendulum_demos, actor_learning_rate="lin_3e-5", policy_kwargs=TINY)
+    assert model.actor_lr_schedule is not None
+    assert model.actor_lr_schedule(1.0) == pytest.approx(3e-5) and model.actor_lr_schedule(0.5) == pytest.approx(1.5e-5)
+    for bad in ("lin_", "lin_x", "lin_-1e-4", "cos_3e-4", "3e-4"):
+        with pytest.raises(ValueError, match=rf"actor_learning_rate={bad!r}: expected a number, a schedule, or 'lin_<x>'"):
+            IQLearn("MlpPolicy", "Pendulum-v1", expert_data=pendulum_demos, actor_learning_rate=bad)
+
+
 def test_expert_data_may_be_the_third_positional_argument(cartpole_demos, pendulum_demos):
     # Without an env the variant comes from the demos' spaces, wherever the demos are passed.
     assert type(IQLearn("MlpPolicy", None, cartpole_demos, online=False)).__name__ == "IQLearnSoftQ"

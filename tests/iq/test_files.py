@@ -125,3 +125,13 @@ def test_replay_buffer_save_is_atomic_and_round_trips(pendulum_demos, tmp_path):
     other = IQLearn("MlpPolicy", "Pendulum-v1", expert_data=pendulum_demos, policy_kwargs=dict(TINY))
     other.load_replay_buffer(tmp_path / "buffer.pkl")
     assert other.replay_buffer is not None and other.replay_buffer.pos == 30
+
+
+def test_a_model_without_a_replay_buffer_warns_and_writes_nothing(cartpole_demos, tmp_path):
+    # RL Zoo's --save-replay-buffer on an offline run: SB3 would raise after the model zip is written
+    kwargs = dict(expert_data=cartpole_demos, online=False, batch_size=8, policy_kwargs=dict(TINY))
+    model = IQLearn("MlpPolicy", "CartPole-v1", **kwargs)
+    model.learn(5)
+    with pytest.warns(UserWarning, match="no replay buffer written: this model has none"):
+        model.save_replay_buffer(tmp_path / "buffer.pkl")
+    assert os.listdir(tmp_path) == []

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import pickle
 import signal
 import subprocess
 import sys
@@ -12,10 +13,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch as th
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_iq import IQLearn
 from sb3_iq.common.checkpoint import (
     ResumableCheckpointCallback,
+    checkpoint_files,
     complete_checkpoints,
     latest_checkpoint,
     load_checkpoint,
@@ -96,6 +100,32 @@ def test_checkpoints_are_complete_and_only_the_newest_are_kept(pendulum_demos, t
     assert resumed.num_timesteps == steps[-1] and resumed.checkpoint_total_timesteps == 200
     assert resumed.replay_buffer is not None and resumed.replay_buffer.size() == steps[-1]
     assert resumed.expert_buffer is not None  # the demos came back from the checkpoint
+
+
+def test_the_vec_normalize_statistics_of_a_checkpoint_go_into_an_env_that_has_its_own(pendulum_demos, tmp_path):
+    """RL Zoo resumes a run in an env with a new VecNormalize: the checkpoint's statistics must replace its own."""
+    model = IQLearn(
+        "MlpPolicy",
+        VecNormalize(make_vec_env("Pendulum-v1", seed=0)),
+        expert_data=pendulum_demos,
+        batch_size=8,
+        learning_starts=20,
+        policy_kwargs=TINY,
+        seed=0,
+    )
+    model.learn(120, callback=ResumableCheckpointCallback(save_freq=40, save_path=tmp_path))
+    step, path = complete_checkpoints(tmp_path)[-1]
+    with open(checkpoint_files(path)["state"], "rb") as file:
+        saved = pickle.loads(pickle.load(file)["vec_normalize"])
+    fresh = VecNormalize(make_vec_env("Pendulum-v1", seed=1))
+    assert not np.allclose(fresh.obs_rms.mean, saved.obs_rms.mean)
+    resumed = load_checkpoint(tmp_path, env=fresh)
+    in_use = resumed.get_vec_normalize_env()
+    assert in_use is fresh  # the env given is kept, with the checkpoint's statistics
+    np.testing.assert_array_equal(in_use.obs_rms.mean, saved.obs_rms.mean)
+    np.testing.assert_array_equal(in_use.obs_rms.var, saved.obs_rms.var)
+    np.testing.assert_array_equal(in_use.ret_rms.var, saved.ret_rms.var)
+    assert resumed.num_timesteps == step
 
 
 def test_a_checkpoint_without_its_state_file_is_not_used(cartpole_demos, tmp_path):

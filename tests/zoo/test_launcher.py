@@ -172,7 +172,7 @@ def test_train_online_with_normalize(iq_pendulum_run: Path) -> None:
 
 
 def test_missing_demo_file_is_a_clear_error(tmp_path: Path) -> None:
-    with pytest.raises(FileNotFoundError, match=r"no_such_demos\.npz"):
+    with pytest.raises(FileNotFoundError, match=r"expert_data='no_such_demos\.npz': no such file: .*record-expert"):
         run_zoo("train", *CARTPOLE_OFFLINE, "-f", str(tmp_path), "-params", "expert_data:'no_such_demos.npz'")
 
 

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 import optuna
+import pytest
 from optuna.trial import TrialState
 
 from sb3_iq import IQLearn
@@ -62,6 +63,28 @@ def test_optimize_on_a_shared_sqlite_storage(cartpole_demo: Path, tmp_path: Path
     complete = study.get_trials(states=[TrialState.COMPLETE])
     assert len(complete) == 2
     assert all(trial.params["value_term"] in OFFLINE_VALUE_TERMS for trial in complete)  # offline run
+
+
+def test_a_trial_the_model_refuses_is_pruned_and_the_study_goes_on(
+    cartpole_demo: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # A fixed target_clip "auto" has no bound for the divergences other than chi2 and tv: the trials that sample one
+    # are refused when the model is built, which RL Zoo alone would let end the study.
+    storage = f"sqlite:///{tmp_path / 'study.db'}"
+    run_zoo(
+        "train",
+        *("--algo", "iq", "--env", "CartPole-v1", "-f", str(tmp_path / "logs"), "--seed", "0", "-optimize"),
+        *("--n-trials", "6", "--n-timesteps", "100", "--storage", storage, "--study-name", "iq-refused"),
+        *("--sampler", "random", "--n-evaluations", "1", "--pruner", "none", "--no-optim-plots", "--eval-episodes", "2"),
+        *iq_cartpole_params(cartpole_demo, "target_clip:'auto'"),
+    )
+    trials = optuna.load_study(study_name="iq-refused", storage=storage).trials
+    pruned = [trial for trial in trials if trial.state == TrialState.PRUNED]
+    complete = [trial for trial in trials if trial.state == TrialState.COMPLETE]
+    assert len(trials) == 6 and pruned and complete
+    assert all(trial.params["divergence"] not in ("chi2", "tv") for trial in pruned)
+    assert all(trial.params["divergence"] in ("chi2", "tv") for trial in complete)
+    assert "pruned: the model refused its hyperparameters: no reward bound is known for divergence=" in capsys.readouterr().out
 
 
 def test_run_settings_without_an_online_key() -> None:

@@ -13,7 +13,7 @@ import torch as th
 
 from sb3_iq import IQLearn
 from sb3_iq.common.checkpoint import complete_checkpoints
-from tests.zoo.helpers import iq_cartpole_params
+from tests.zoo.helpers import CARTPOLE_OFFLINE, iq_cartpole_params, run_zoo
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -61,3 +61,20 @@ def test_zoo_run_killed_then_resumed_with_i_ends_with_the_same_parameters(cartpo
     expected, actual = parameters(reference), parameters(resumed)
     for name in expected:
         assert th.equal(expected[name], actual[name]), name
+
+
+def test_resuming_with_another_seed_keeps_the_checkpoint_s_seed_and_demos(cartpole_demo, tmp_path):
+    """RL Zoo's default --seed -1 draws a new seed per command: the resumed run must keep the demos its seed chose."""
+    # jittered subsampling: which rows are kept depends on the seed
+    params = iq_cartpole_params(cartpole_demo, "expert_subsample:2", "expert_subsample_jitter:True")
+    common = ("--eval-freq", "-1", "--save-freq", "32", *params)
+    run_zoo("train", *CARTPOLE_OFFLINE, "-f", str(tmp_path / "reference"), *common)
+    reference = tmp_path / "reference" / "iq" / "CartPole-v1_1"
+    checkpoint = reference / "rl_model_32_steps.zip"
+    assert checkpoint.is_file()
+    run_zoo("train", *CARTPOLE_OFFLINE, "--seed", "5", "-f", str(tmp_path / "resumed"), "-i", str(checkpoint), *common)
+    resumed = IQLearn.load(tmp_path / "resumed" / "iq" / "CartPole-v1_1" / "CartPole-v1.zip")
+    assert resumed.seed == 0 and resumed.num_timesteps == 64
+    expected = parameters(reference)
+    for name, value in resumed.policy.state_dict().items():
+        assert th.equal(expected[name], value), name
