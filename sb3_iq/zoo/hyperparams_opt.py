@@ -94,44 +94,46 @@ def sample_iq_params(trial: optuna.Trial, n_actions: int, n_envs: int, additiona
     return convert_iq_params(params)
 
 
+def build_or_prune(algo_class: type, *args: Any, **kwargs: Any) -> Any:
+    """``algo_class(*args, **kwargs)``, a ``ValueError`` (hyperparameters the model refuses) made a pruned trial."""
+    try:
+        return algo_class(*args, **kwargs)
+    except ValueError as err:
+        if kwargs.get("env") is not None:
+            kwargs["env"].close()  # RL Zoo closes a trial's env only after learn()
+        print(f"Trial pruned: the model refused its hyperparameters: {err}")
+        raise optuna.TrialPruned(str(err)) from err
+
+
 def install(algo_name: str) -> None:
-    """Make RL Zoo prune a trial whose sampled hyperparameters the constructor refuses (idempotent).
+    """Make RL Zoo's ``-optimize`` prune a trial whose sampled hyperparameters the model refuses (idempotent).
 
     The sampler does not know every fixed setting of the run (a ``target_clip: auto`` in the YAML, state-only demos,
     a weight decay in ``policy_kwargs``), so some combinations it draws are refused with a ``ValueError`` when the
     model is built. RL Zoo prunes errors raised while a trial *learns* and lets one raised while it is *built* end the
     whole study; for ``algo_name`` the latter are pruned too, with the refusal printed, as RL Zoo prints its own.
+    During the optimisation (its trials may run in threads, ``--n-jobs``) the entry ``ALGOS[algo_name]`` is
+    :func:`build_or_prune` of the class, from which RL Zoo's ``objective`` builds every trial's model.
     """
     from rl_zoo3.exp_manager import ExperimentManager
     from rl_zoo3.utils import ALGOS
 
     if getattr(ExperimentManager, "_sb3_iq_pruning_installed", False):
         return
-    objective = ExperimentManager.objective
+    optimize = ExperimentManager.hyperparameters_optimization
 
-    @functools.wraps(objective)
-    def objective_pruning_refusals(self: Any, trial: optuna.Trial) -> float:
+    @functools.wraps(optimize)
+    def optimize_pruning_refusals(self: Any) -> None:
         if self.algo != algo_name:
-            return objective(self, trial)
+            return optimize(self)
         algo_class = ALGOS[algo_name]
-
-        def build(*args: Any, **kwargs: Any) -> Any:
-            try:
-                return algo_class(*args, **kwargs)
-            except ValueError as err:
-                if kwargs.get("env") is not None:
-                    kwargs["env"].close()  # RL Zoo closes a trial's env only after learn()
-                print(f"Trial {trial.number} pruned: the model refused its hyperparameters: {err}")
-                print(f"Sampled hyperparameters: {trial.params}")
-                raise optuna.TrialPruned(str(err)) from err
-
-        ALGOS[algo_name] = build  # type: ignore[assignment]  # objective() builds the model from this shared dict
+        ALGOS[algo_name] = functools.partial(build_or_prune, algo_class)  # type: ignore[assignment]
         try:
-            return objective(self, trial)
+            return optimize(self)
         finally:
             ALGOS[algo_name] = algo_class
 
-    ExperimentManager.objective = objective_pruning_refusals  # type: ignore[method-assign]
+    ExperimentManager.hyperparameters_optimization = optimize_pruning_refusals  # type: ignore[method-assign]
     ExperimentManager._sb3_iq_pruning_installed = True  # type: ignore[attr-defined]
 
 
@@ -146,4 +148,4 @@ def convert_iq_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     return dict(sampled_params)
 
 
-__all__ = ["convert_iq_params", "install", "run_settings", "sample_iq_params"]
+__all__ = ["build_or_prune", "convert_iq_params", "install", "run_settings", "sample_iq_params"]
