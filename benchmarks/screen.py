@@ -138,7 +138,8 @@ def fresh_seed_test(
 ) -> list[dict[str, Any]]:
     """One entry per variant but the baseline: its window mean beside the baseline's on each fresh seed, its mean
     normalised final beside the baseline's over all of ``seeds``, and whether it passes. Until the variant and the
-    baseline have run every seed the entry is incomplete and does not pass."""
+    baseline have run every seed the entry is incomplete and does not pass; a fresh seed where its window mean is
+    already at or below the baseline's decides that it fails (``failed_on``), whatever the seeds still to run."""
     by_variant = entries_by_variant(per_seed)
     base = by_variant.get(baseline, {})
     results = []
@@ -158,6 +159,7 @@ def fresh_seed_test(
             mine is not None and theirs is not None and mine > theirs for mine, theirs in windows.values()
         )
         above_final = complete and mean_final is not None and base_final is not None and mean_final > base_final
+        failed_on = [seed for seed, (mine, theirs) in windows.items() if None not in (mine, theirs) and mine <= theirs]
         results.append(
             {
                 "variant": variant,
@@ -167,6 +169,7 @@ def fresh_seed_test(
                 "complete": complete,
                 "above_on_each": above_on_each,
                 "above_final": above_final,
+                "failed_on": failed_on,
                 "passes": above_on_each and above_final,
             }
         )
@@ -185,7 +188,12 @@ def fresh_seed_markdown(results: list[dict[str, Any]], fresh_seeds: list[int], s
     ]
     for entry in results:
         cells = "".join(f" {figure(mine)} ({figure(theirs)}) |" for mine, theirs in entry["windows"].values())
-        verdict = "yes" if entry["passes"] else ("not all seeds run" if not entry["complete"] else "no")
+        if entry["passes"]:
+            verdict = "yes"
+        elif entry["failed_on"]:
+            verdict = "no: window at or below on seed " + ", ".join(map(str, entry["failed_on"]))
+        else:
+            verdict = "not all seeds run" if not entry["complete"] else "no"
         lines.append(
             f"| {entry['variant']} |{cells} {figure(entry['mean_final'])} ({figure(entry['baseline_final'])}) | {verdict} |"
         )

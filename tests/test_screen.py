@@ -140,6 +140,8 @@ def test_on_fresh_seeds_a_setting_must_beat_the_baseline_s_window_on_each_and_it
         row("one fresh seed short", 2, 55.0, 110.0),  # 0.45 < 0.5 on seed 2
         row("not run everywhere", 1, 110.0, 110.0),
         row("not run everywhere", 2, 110.0, 110.0),
+        row("already short", 0, 90.0, 110.0),  # seed 2 not run yet, but seed 1 already decides: 0.5 is not above 0.5
+        row("already short", 1, 60.0, 110.0),
     ]
     per_seed = {seed: screen_module.screen(rows, "Hopper-v5", "tune", "iq", seed, (20, 30), 0.0, 0.0) for seed in (0, 1, 2)}
     results = {entry["variant"]: entry for entry in screen_module.fresh_seed_test(per_seed, [1, 2], [0, 1, 2])}
@@ -152,6 +154,10 @@ def test_on_fresh_seeds_a_setting_must_beat_the_baseline_s_window_on_each_and_it
     lines = screen_module.fresh_seed_markdown(list(results.values()), [1, 2], [0, 1, 2], "default")
     assert "| wins | 0.60 (0.50) | 0.70 (0.50) | 0.80 (0.50) | yes |" in lines
     assert "| not run everywhere | 1.00 (0.50) | 1.00 (0.50) | 1.00 (0.50) | not all seeds run |" in lines
+    assert results["one fresh seed short"]["failed_on"] == [2] and results["wins"]["failed_on"] == []
+    assert "| one fresh seed short | 0.80 (0.50) | 0.45 (0.50) | 1.00 (0.50) | no: window at or below on seed 2 |" in lines
+    assert not results["already short"]["complete"] and results["already short"]["failed_on"] == [1]
+    assert "| already short | 0.50 (0.50) | - (0.50) | 1.00 (0.50) | no: window at or below on seed 1 |" in lines
     assert lines[-1] == "Passes with the highest mean final: better (1.00)."
 
 
