@@ -57,6 +57,7 @@ def _train_options(args: list[str]) -> argparse.Namespace:
     parser.add_argument("--algo", default="ppo")
     parser.add_argument("-conf", "--conf-file", default=None)
     parser.add_argument("-optimize", "--optimize-hyperparameters", action="store_true", default=False)
+    parser.add_argument("--storage", default=None)
     known, _ = parser.parse_known_args(args)
     return known
 
@@ -88,10 +89,21 @@ def _train(args: list[str]) -> None:
             train()
         except ImportError as error:
             # RL Zoo writes its optimisation report with study.trials_dataframe(), which needs pandas (which
-            # rl_zoo3 does not declare); by then every trial is finished and stored.
-            if not (_train_options(args).optimize_hyperparameters and "pandas" in str(error)):
+            # rl_zoo3 does not declare). By then every trial has finished and the best one has been printed; the
+            # others are kept only in a --storage database.
+            options = _train_options(args)
+            if not (options.optimize_hyperparameters and "pandas" in str(error)):
                 raise
-            print(f"{PROG} train: the optimisation finished, but RL Zoo could not write its report: {error}", file=sys.stderr)
+            kept = (
+                f"every trial is kept in {options.storage}"
+                if options.storage
+                else "the other trials are lost (pass --storage to keep them)"
+            )
+            print(
+                f"{PROG} train: the optimisation finished and its best trial is printed above, but RL Zoo could not "
+                f"write its report ({error}; `pip install pandas` gives it); {kept}",
+                file=sys.stderr,
+            )
 
 
 def _enjoy(args: list[str]) -> None:

@@ -50,14 +50,16 @@ def install(algo_name: str) -> None:
 
     @functools.wraps(create_callbacks)
     def create_callbacks_resumable(self: Any) -> None:
+        # RL Zoo overwrites self.save_freq with --save-freq // n_envs (for SB3's per-call count, rounded down);
+        # these checkpoints count steps (num_timesteps), so they take --save-freq as it was given.
+        save_freq = self.save_freq
         create_callbacks(self)
         if self.algo != algo_name:
             return
         for i, callback in enumerate(self.callbacks):
             if type(callback) is CheckpointCallback:
-                # RL Zoo divided --save-freq by n_envs for SB3's per-call count; these count steps (num_timesteps)
                 self.callbacks[i] = ResumableCheckpointCallback(
-                    callback.save_freq * self.n_envs, callback.save_path, callback.name_prefix, verbose=callback.verbose
+                    save_freq, callback.save_path, callback.name_prefix, verbose=callback.verbose
                 )
 
     @functools.wraps(load_pretrained_agent)

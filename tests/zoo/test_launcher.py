@@ -78,6 +78,25 @@ def test_train_args_add_the_project_config_for_iq_only() -> None:
         assert train_args(args) == args
 
 
+@pytest.mark.parametrize("storage", [None, "sqlite:///study.db"])
+def test_optimisation_report_without_pandas_is_a_warning(
+    storage: str | None, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import rl_zoo3.train
+
+    def train_without_pandas() -> None:
+        raise ImportError("Missing optional dependency 'pandas'.")
+
+    monkeypatch.setattr(rl_zoo3.train, "train", train_without_pandas)
+    args = ["train", "--algo", "iq", "--env", "CartPole-v1", "-optimize"] + (["--storage", storage] if storage else [])
+    main(args)
+    err = capsys.readouterr().err
+    assert "could not write its report" in err and "pip install pandas" in err
+    assert (f"every trial is kept in {storage}" if storage else "pass --storage to keep them") in err
+    with pytest.raises(ImportError, match="pandas"):  # without -optimize the same error is not RL Zoo's report
+        main(["train", "--algo", "iq", "--env", "CartPole-v1"])
+
+
 def test_iq_yml_has_an_entry_per_env() -> None:
     config = load_config()
     assert set(config) == {*ENV_IDS, "atari"}

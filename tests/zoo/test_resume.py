@@ -78,3 +78,16 @@ def test_resuming_with_another_seed_keeps_the_checkpoint_s_seed_and_demos(cartpo
     expected = parameters(reference)
     for name, value in resumed.policy.state_dict().items():
         assert th.equal(expected[name], value), name
+
+
+def test_checkpoint_interval_is_save_freq_steps_with_several_envs(pendulum_demo, tmp_path):
+    """RL Zoo rounds --save-freq down to a multiple of n_envs for SB3's callback; the run's checkpoints keep it."""
+    run_zoo(
+        "train",
+        *("--algo", "iq", "--env", "Pendulum-v1", "-n", "60", "-f", str(tmp_path), "--seed", "0", "--eval-freq", "-1"),
+        *("--save-freq", "25", "-params", f"expert_data:'{pendulum_demo}'", "n_expert_trajectories:2", "n_envs:2"),
+        *("learning_starts:20", "batch_size:16", "policy_kwargs:dict(net_arch=[16, 16])"),
+    )
+    run = tmp_path / "iq" / "Pendulum-v1_1"
+    # steps go 2, 4, ...: the first checkpoints after 25 and 50 steps (RL Zoo's rounding would give 24 and 48)
+    assert [steps for steps, _ in complete_checkpoints(run)] == [26, 50]
