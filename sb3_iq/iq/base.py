@@ -231,6 +231,12 @@ class IQLearn(OffPolicyAlgorithm):
         demos' actions where the critic alone does not. It needs the demos' actions. 0: the SAC step alone (Lemma
         A.4). Discrete actions have no actor: their policy is softmax(Q / alpha), whose likelihood of the demos' actions
         the objective with ``value_term="expert"`` already contains
+    :param state_only_expert_term: with state-only demos and discrete actions, how the expert term of Eq. 16,
+        ``E_{a~pi}[phi(Q(s, a) - gamma V(s'))]`` at the expert's states, is taken over the policy's actions:
+        ``"sample"``, one action drawn from the policy per state (unbiased), or ``"expectation"``, exactly over every
+        action (the same expected gradient without the draw's noise; chi^2 and TV only, where it has a closed form,
+        :func:`sb3_iq.iq.losses.policy_expected_q`). Continuous actions always take one action from the actor.
+        Demos with actions have no use for it, and anything but ``"sample"`` is then refused
     :param offline_warmup_steps: online, gradient steps of the offline objective (expert transitions alone, value
         term ``"expert"``) taken when learning starts on a model that has not been trained yet, before the first env
         step, so that the agent's own transitions come from a policy that already imitates the demos rather than from a
@@ -316,6 +322,7 @@ class IQLearn(OffPolicyAlgorithm):
         absorbing_chi2_weight: float = 1.0,
         averaged_policy_tau: float | None = None,
         actor_bc_weight: float = 0.0,
+        state_only_expert_term: str = "sample",
         offline_warmup_steps: int = 0,
         weight_decay: float | None = None,
         observation_space: spaces.Space | None = None,
@@ -392,6 +399,7 @@ class IQLearn(OffPolicyAlgorithm):
         self.absorbing_chi2_weight = absorbing_chi2_weight
         self.averaged_policy_tau = averaged_policy_tau
         self.actor_bc_weight = actor_bc_weight
+        self.state_only_expert_term = state_only_expert_term
         self.offline_warmup_steps = offline_warmup_steps
         self.weight_decay = resolve_weight_decay(weight_decay, policy_kwargs, defaults.get("weight_decay", 0.0))
         self.expert_buffer = None
@@ -541,6 +549,12 @@ class IQLearn(OffPolicyAlgorithm):
             raise ValueError(
                 f"actor_bc_weight={self.actor_bc_weight!r} clones the demos' actions, which state-only demos (no 'acts') "
                 "do not have: use actor_bc_weight=0"
+            )
+        expert_term = getattr(self, "state_only_expert_term", "sample")  # absent from models saved before it
+        if not state_only and expert_term != "sample":
+            raise ValueError(
+                f"state_only_expert_term={expert_term!r} takes the expert term over the policy's actions, for demos "
+                "without actions; these demos have actions ('acts'), which the expert term uses: leave it at 'sample'"
             )
         if state_only and self.value_term == "expert":
             # -E_E[E_pi Q(s, .) - gamma V(s')] + E_E[V(s) - gamma V(s')] = E_E[V(s) - E_pi Q(s, .)]: the policy's
@@ -742,12 +756,14 @@ class IQLearn(OffPolicyAlgorithm):
         initial_values: th.Tensor | None,
         terminal_value: th.Tensor | None = None,
         terminal_value_target: th.Tensor | None = None,
+        expert_q_variances: th.Tensor | None = None,
     ) -> dict[str, th.Tensor]:
         """The critic's loss terms from Q(s,a), V(s), V(s') over the concatenated batch (expert rows first), by
         :func:`sb3_iq.iq.objective.critic_objective` with this model's settings.
 
         ``terminal_value`` (with gradient) and ``terminal_value_target`` (bootstrapped, from the target network) are the
-        absorbing state's learned value when ``terminal_value="learned"``.
+        absorbing state's learned value when ``terminal_value="learned"``; ``expert_q_variances`` the variance of Q
+        over the policy's actions at the expert's states, where their ``q_sa`` is its mean (state-only, exact).
         """
         return objective.critic_objective(
             q_sa,
@@ -759,6 +775,7 @@ class IQLearn(OffPolicyAlgorithm):
             initial_values,
             terminal_value,
             terminal_value_target,
+            expert_q_variances,
         )
 
     def _gradient_penalty_form(self) -> str:

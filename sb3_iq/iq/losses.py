@@ -71,6 +71,26 @@ def policy_action_q(q_values: th.Tensor, temperature: th.Tensor | float) -> th.T
     return q_values.gather(1, actions.unsqueeze(1)).flatten()
 
 
+def policy_expected_q(q_values: th.Tensor, temperature: th.Tensor | float) -> tuple[th.Tensor, th.Tensor]:
+    """Mean and variance of Q(s, .) over the soft-Q policy ``softmax(Q(s, .) / alpha)``, the policy held fixed.
+
+    The exact form of the expectation that :func:`policy_action_q` estimates from one draw: ``E_pi[Q(s, .)]`` has the
+    draw's expected gradient without its noise. Under chi^2, whose phi is quadratic, the exact state-only expert term
+    (Eq. 16) is phi of the mean with the variance added to the regulariser's r^2 (``reward_variances`` of
+    :func:`chi2_regularizer`); under TV phi is linear and the mean is all there is. Other divergences have no such
+    closed form.
+
+    :param q_values: (batch, n_actions)
+    :param temperature: entropy temperature alpha > 0 (scalar)
+    :return: ``(mean, variance)``, each (batch,), with gradient through Q, none through the policy's probabilities
+    """
+    with th.no_grad():
+        probabilities = th.softmax(q_values / temperature, dim=1)  # (batch, n_actions)
+    mean = (probabilities * q_values).sum(dim=1)
+    variance = (probabilities * (q_values - mean.unsqueeze(1)) ** 2).sum(dim=1)
+    return mean, variance
+
+
 def soft_value_continuous(q_values: th.Tensor, log_prob: th.Tensor, temperature: th.Tensor | float) -> th.Tensor:
     """Soft state value of a policy pi, one-sample estimate: ``V(s) = Q(s, a) - alpha log pi(a|s)``, a ~ pi.
 
@@ -182,7 +202,12 @@ def expert_term(expert_reward: th.Tensor, divergence: str, alpha_chi: float = 0.
     return -phi(expert_reward, divergence, alpha_chi).mean()
 
 
-def chi2_regularizer(implicit_rewards: th.Tensor, alpha_chi: float = 0.5, weights: th.Tensor | None = None) -> th.Tensor:
+def chi2_regularizer(
+    implicit_rewards: th.Tensor,
+    alpha_chi: float = 0.5,
+    weights: th.Tensor | None = None,
+    reward_variances: th.Tensor | None = None,
+) -> th.Tensor:
     """The chi^2 reward regulariser psi(r) = r^2 / (4 alpha) (Appendix B.1), averaged over the samples given.
 
     Used with expert and agent implicit rewards together when the regulariser covers both (Appendix D.1.2).
@@ -191,9 +216,13 @@ def chi2_regularizer(implicit_rewards: th.Tensor, alpha_chi: float = 0.5, weight
     :param alpha_chi: chi^2 scale
     :param weights: (batch,) per-sample weights of psi, or None (all 1); the mean is still over the batch, so a weight
         below 1 loosens the regulariser on that sample alone
+    :param reward_variances: (batch,) where a sample's reward is its mean over the policy's actions, its variance over
+        them (0 elsewhere), so that the sample's psi is the mean of r^2 over the actions: E[r^2] = E[r]^2 + Var[r]
     :return: scalar
     """
     squares = implicit_rewards**2
+    if reward_variances is not None:
+        squares = squares + reward_variances
     if weights is not None:
         squares = weights * squares
     return squares.mean() / (4.0 * alpha_chi)

@@ -87,6 +87,7 @@ def critic_objective(
     initial_values: th.Tensor | None = None,
     terminal_value: th.Tensor | None = None,
     terminal_value_target: th.Tensor | None = None,
+    expert_q_variances: th.Tensor | None = None,
 ) -> dict[str, th.Tensor]:
     """The critic's loss terms (Eq. 9, to minimise) and diagnostics, for one Q-function over one batch.
 
@@ -98,6 +99,9 @@ def critic_objective(
     :param initial_values: V(s0) at the demos' initial states, for ``value_term="v0"``
     :param terminal_value: the absorbing state's learned value (with gradient), for ``terminal_value="learned"``
     :param terminal_value_target: the same from the target network, bootstrapped in its place
+    :param expert_q_variances: (n_expert,) state-only with the exact expectation over the policy's actions: the expert
+        rows' ``q_sa`` is ``E_pi[Q(s, .)]`` and this is ``Var_pi(Q(s, .))``, which the chi^2 regulariser adds to those
+        rows' r^2 (chi^2 and TV only: see :func:`sb3_iq.iq.losses.policy_expected_q`)
     :return: ``expert_loss``, ``chi2_loss`` (chi^2 only), ``value_loss`` and their sum ``loss``; detached means of Q,
         the implicit reward and V per source, and ``terminal_value`` where it is learned
     """
@@ -119,6 +123,15 @@ def critic_objective(
     if float(settings.absorbing_chi2_weight) != 1.0 and rewards.shape[0] > n_rows:
         chi2_weights = th.ones_like(rewards)
         chi2_weights[n_rows:] = float(settings.absorbing_chi2_weight)
+    # (rows,) the variance over the policy's actions of each reward given as its mean (the first n rows), else 0
+    variances = None
+    if expert_q_variances is not None:
+        if settings.divergence not in ("chi2", "tv"):
+            raise ValueError(
+                f"the exact expectation over the policy's actions has a closed form for chi2 and tv only, got "
+                f"divergence={settings.divergence!r}"
+            )
+        variances = th.cat([expert_q_variances, expert_q_variances.new_zeros(rewards.shape[0] - n)])
     expert_reward = rewards[is_expert]
     terms: dict[str, th.Tensor] = {}
     # Eq. 9, first term: -E_{rho_E}[phi(r)]; the chi^2 regulariser is logged on its own (chi2_loss).
@@ -127,10 +140,11 @@ def critic_objective(
         # Online with chi2_on_agent the regulariser is the mean over all 2B rows, expert and agent alike, so each
         # source weighs half as much as the expert rows alone do offline (docs/iq_learn.md).
         if settings.chi2_covers_agent:
-            terms["chi2_loss"] = losses.chi2_regularizer(rewards, settings.alpha_chi, chi2_weights)
+            terms["chi2_loss"] = losses.chi2_regularizer(rewards, settings.alpha_chi, chi2_weights, variances)
         else:
             weights = None if chi2_weights is None else chi2_weights[is_expert]
-            terms["chi2_loss"] = losses.chi2_regularizer(expert_reward, settings.alpha_chi, weights)
+            expert_variances = None if variances is None else variances[is_expert]
+            terms["chi2_loss"] = losses.chi2_regularizer(expert_reward, settings.alpha_chi, weights, expert_variances)
     # Eq. 9, second term, estimated as in Sec. 5.1 (Corollary A.2.1)
     if settings.value_term == "v0":
         if initial_values is None:

@@ -117,6 +117,19 @@ def check_options(model: IQLearn) -> None:
             f"with {type(model.action_space).__name__} actions there is no actor: the policy is softmax(Q / alpha), and "
             "value_term='expert' already puts the demos' log-likelihood in the objective"
         )
+    expert_term = model.state_only_expert_term
+    if expert_term not in ("sample", "expectation"):
+        raise ValueError(f"state_only_expert_term must be 'sample' or 'expectation', got {expert_term!r}")
+    if expert_term == "expectation" and not isinstance(model.action_space, spaces.Discrete):
+        raise ValueError(
+            f"state_only_expert_term='expectation' sums over a discrete policy's actions; with "
+            f"{type(model.action_space).__name__} actions the expert term takes one action from the actor: use 'sample'"
+        )
+    if expert_term == "expectation" and model.divergence not in ("chi2", "tv"):
+        raise ValueError(
+            "state_only_expert_term='expectation' has a closed form for divergence 'chi2' or 'tv' only, got "
+            f"divergence={model.divergence!r}: use 'sample'"
+        )
     warmup = model.offline_warmup_steps
     if isinstance(warmup, bool) or not isinstance(warmup, int) or warmup < 0:
         raise ValueError(f"offline_warmup_steps must be an integer >= 0, got {warmup!r}")

@@ -99,18 +99,24 @@ class IQLearnSoftQ(IQLearn):
             if needs_initial:
                 initial_values = losses.soft_value_discrete(q_all[-batch_size_of(initial_obs) :], temperature)
             q_sa = q_s.gather(1, actions).flatten()  # (2B,)
+            expert_q_variances = None
             if self.state_only:
-                # Eq. 16: E_{a~pi}[phi(Q(s, a) - gamma V(s'))] at the expert's states, one action drawn from pi per
-                # state as the SAC-style variant does (phi of the policy's mean Q would be biased: see policy_action_q)
+                # Eq. 16: E_{a~pi}[phi(Q(s, a) - gamma V(s'))] at the expert's states: one action drawn from pi per
+                # state as the SAC-style variant does, or exactly over pi (phi of the policy's mean Q alone would be
+                # biased: see policy_action_q; the exact form adds the variance to the chi^2 term)
                 n = batch.n_expert
-                q_sa = th.cat([losses.policy_action_q(q_s[:n], temperature), q_sa[n:]])
+                if getattr(self, "state_only_expert_term", "sample") == "expectation":
+                    expert_q, expert_q_variances = losses.policy_expected_q(q_s[:n], temperature)
+                else:
+                    expert_q = losses.policy_action_q(q_s[:n], temperature)
+                q_sa = th.cat([expert_q, q_sa[n:]])
             terminal_value, terminal_value_target = None, None
             if self.terminal_value == "learned":
                 terminal_value = terminal_value_of(self.q_net, self.gamma)
                 if self.use_target_network:
                     terminal_value_target = terminal_value_of(self.q_net_target, self.gamma).detach()
             terms = self._critic_objective(
-                q_sa, values, next_values, batch, initial_values, terminal_value, terminal_value_target
+                q_sa, values, next_values, batch, initial_values, terminal_value, terminal_value_target, expert_q_variances
             )
             loss = terms["loss"]
             if self._gradient_penalty_form() != "none":

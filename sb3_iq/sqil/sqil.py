@@ -142,6 +142,7 @@ class SQIL(IQLearn):
         initial_values: th.Tensor | None,
         terminal_value: th.Tensor | None = None,
         terminal_value_target: th.Tensor | None = None,
+        expert_q_variances: th.Tensor | None = None,
     ) -> dict[str, th.Tensor]:
         """The soft Bellman error with SQIL's rewards: 1 on the expert rows (first), 0 on the agent's.
 

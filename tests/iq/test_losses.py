@@ -250,3 +250,18 @@ def test_policy_action_q_makes_phi_of_it_an_unbiased_estimate_of_eq16s_expert_te
     assert set(sampled.detach().flatten().tolist()) <= set(q.detach().flatten().tolist())
     sampled.sum().backward()  # gradient through Q at the drawn actions only
     assert q.grad is not None and th.isclose(q.grad.sum(), th.tensor(float(2 * draws), dtype=th.float64))
+
+
+def test_policy_expected_q_gives_eq16s_expert_term_exactly_under_chi2():
+    # The same two states as above: under chi^2, E_pi[phi(Q - V')] = phi(E_pi[Q] - V') - Var_pi(Q) / (4 alpha_chi).
+    q = th.tensor([[0.0, 1.0], [2.0, -1.0]], dtype=th.float64, requires_grad=True)
+    pi = th.softmax(q.detach(), dim=1)
+    next_value, alpha_chi = 0.5, 0.5
+    exact = (pi * losses.phi(q.detach() - next_value, "chi2", alpha_chi)).sum(dim=1)
+    mean, variance = losses.policy_expected_q(q, 1.0)
+    assert th.allclose(mean, (pi * q.detach()).sum(dim=1))
+    e = math.e
+    assert th.allclose(variance.detach(), th.tensor([e / (1 + e) ** 2, 9 * e**3 / (1 + e**3) ** 2], dtype=th.float64))
+    assert th.allclose(losses.phi(mean - next_value, "chi2", alpha_chi) - variance / (4 * alpha_chi), exact)
+    mean.sum().backward()  # the policy's probabilities are held fixed: d E_pi[Q] / dQ = pi, the draw's expected gradient
+    assert q.grad is not None and th.allclose(q.grad, pi)

@@ -132,3 +132,25 @@ def test_the_gradient_penalty_of_a_linear_q_by_hand():
     # standardized: each gradient times its input's std over both ends, (2, 0, 1)
     scaled = interpolated_gradient_penalty(expert, other, linear_q(weights), 0.1, True, True, True)
     assert scaled.tolist() == pytest.approx([0.1 * ((3 * 2) ** 2 + (4 * 1) ** 2), 0.1 * 2**2])
+
+
+@pytest.mark.parametrize("covers_agent", [True, False])
+def test_the_exact_state_only_expert_term_adds_the_variance_to_the_chi2_term(covers_agent):
+    # One expert state with a policy of two actions, Q = (0, 2), pi = (0.5, 0.5): mean 1, variance 1. V' = 2,
+    # gamma 0.5, so r = Q - 1 per action, E_pi[r] = 0 and E_pi[r^2] = 1; one agent row with r = 3 - 1 = 2.
+    online = settings(online=True, chi2_covers_agent=covers_agent, value_term="mixture")
+    terms = critic_objective(tensor(1, 3), tensor(0, 0), tensor(2, 2), tensor(0, 0), 1, online, expert_q_variances=tensor(1))
+    assert terms["expert_loss"].item() == pytest.approx(0.0)  # -E_pi[r]
+    # E[r^2] / (4 alpha) over the rows it covers: (1 + 4) / 2 / 2 with the agent's row, 1 / 2 without it
+    assert terms["chi2_loss"].item() == pytest.approx(1.25 if covers_agent else 0.5)
+    plain = critic_objective(tensor(1, 3), tensor(0, 0), tensor(2, 2), tensor(0, 0), 1, online)
+    assert plain["chi2_loss"].item() == pytest.approx(1.0 if covers_agent else 0.0)  # phi of the mean drops Var / 4alpha
+    for term in ("expert_loss", "value_loss"):
+        assert terms[term].item() == pytest.approx(plain[term].item())
+
+
+def test_the_exact_state_only_expert_term_is_refused_without_a_closed_form():
+    with pytest.raises(ValueError, match="closed form for chi2 and tv only, got divergence='js'"):
+        critic_objective(
+            tensor(1, 3), tensor(0, 0), tensor(2, 2), tensor(0, 0), 1, settings(divergence="js"), None, None, None, tensor(1)
+        )

@@ -74,3 +74,38 @@ def test_the_expert_term_takes_the_policys_actions(cartpole_demos):
         model.learn(40)
         losses.append(model.logger.name_to_value["train/loss"])
     assert losses[0] == losses[1]
+
+
+def test_the_exact_expert_term_trains_saves_and_differs_from_the_sampled_one(cartpole_demos, tmp_path):
+    states = cartpole_demos.without_actions()
+    losses = {}
+    for expert_term in ("sample", "expectation"):
+        model = IQLearn(
+            "MlpPolicy",
+            "CartPole-v1",
+            expert_data=states,
+            batch_size=8,
+            learning_starts=20,
+            policy_kwargs=TINY,
+            seed=0,
+            state_only_expert_term=expert_term,
+        )
+        model.learn(40)
+        losses[expert_term] = model.logger.name_to_value["train/loss"]
+        assert np.isfinite(losses[expert_term])
+    assert losses["sample"] != losses["expectation"]  # the option reaches the objective
+    model.save(tmp_path / "exact.zip")
+    assert IQLearn.load(tmp_path / "exact.zip").state_only_expert_term == "expectation"
+
+
+def test_the_exact_expert_term_is_refused_where_it_has_no_use_or_no_closed_form(cartpole_demos, pendulum_demos):
+    states = cartpole_demos.without_actions()
+    with pytest.raises(ValueError, match="state_only_expert_term must be 'sample' or 'expectation', got 'exact'"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=states, state_only_expert_term="exact")
+    with pytest.raises(ValueError, match="with Box actions the expert term takes one action from the actor"):
+        IQLearn("MlpPolicy", "Pendulum-v1", expert_data=pendulum_demos.without_actions(), state_only_expert_term="expectation")
+    with pytest.raises(ValueError, match="closed form for divergence 'chi2' or 'tv' only, got divergence='js'"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=states, divergence="js", state_only_expert_term="expectation")
+    with pytest.raises(ValueError, match=r"these demos have actions \('acts'\)"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, state_only_expert_term="expectation")
+    assert IQLearn("MlpPolicy", "CartPole-v1", expert_data=states, divergence="tv", state_only_expert_term="expectation")
