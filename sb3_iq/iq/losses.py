@@ -71,6 +71,11 @@ def policy_action_q(q_values: th.Tensor, temperature: th.Tensor | float) -> th.T
     return q_values.gather(1, actions.unsqueeze(1)).flatten()
 
 
+#: The divergences whose phi is at most quadratic, so that the expectation of phi over a discrete policy's actions has a
+#: closed form in the mean and variance of Q (:func:`policy_expected_q`).
+EXACT_EXPECTATION_DIVERGENCES: tuple[str, ...] = ("chi2", "tv")
+
+
 def policy_expected_q(q_values: th.Tensor, temperature: th.Tensor | float) -> tuple[th.Tensor, th.Tensor]:
     """Mean and variance of Q(s, .) over the soft-Q policy ``softmax(Q(s, .) / alpha)``, the policy held fixed.
 

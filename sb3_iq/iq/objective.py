@@ -126,7 +126,7 @@ def critic_objective(
     # (rows,) the variance over the policy's actions of each reward given as its mean (the first n rows), else 0
     variances = None
     if expert_q_variances is not None:
-        if settings.divergence not in ("chi2", "tv"):
+        if settings.divergence not in losses.EXACT_EXPECTATION_DIVERGENCES:
             raise ValueError(
                 f"the exact expectation over the policy's actions has a closed form for chi2 and tv only, got "
                 f"divergence={settings.divergence!r}"

@@ -125,7 +125,7 @@ def check_options(model: IQLearn) -> None:
             f"state_only_expert_term='expectation' sums over a discrete policy's actions; with "
             f"{type(model.action_space).__name__} actions the expert term takes one action from the actor: use 'sample'"
         )
-    if expert_term == "expectation" and model.divergence not in ("chi2", "tv"):
+    if expert_term == "expectation" and model.divergence not in losses.EXACT_EXPECTATION_DIVERGENCES:
         raise ValueError(
             "state_only_expert_term='expectation' has a closed form for divergence 'chi2' or 'tv' only, got "
             f"divergence={model.divergence!r}: use 'sample'"
