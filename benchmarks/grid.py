@@ -191,6 +191,9 @@ ONLINE_DISCRETE = [
 ] + [
     # the online soft-Q entry of hyperparams/iq.yml, whose episodes end at the goal (one expert: a tuning cell)
     Cell("MountainCar-v0", "MountainCar-v0", 1, 1, True, 100_000, "tune"),
+    # the state-only LunarLander cell of Table 8 with the demos' actions kept: what the online defaults do on this env
+    # when the expert term has the expert's actions
+    Cell("LunarLander-v3", "LunarLander-v3_ppo-s1", 10, 1, True, 300_000, "report", config="defaults"),
 ]
 #: The SAC-style variant's library defaults are chosen here: a continuous env whose episodes end when the pole falls, not
 #: an entry of hyperparams/iq.yml, and for that reason not one of the envs the defaults are checked on (UNLISTED).

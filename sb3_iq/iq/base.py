@@ -33,6 +33,7 @@ from sb3_iq.common.model_files import IQ_DATA_KEYS, describe_model, read_model_d
 from sb3_iq.iq import losses, objective
 from sb3_iq.iq.buffers import ExpertDictReplayBuffer, ExpertReplayBuffer, make_expert_buffer
 from sb3_iq.iq.demos import ExpertDataLike, channel_first_like, select_expert_data, spaces_from, time_limit_of
+from sb3_iq.iq.inverse_dynamics import InverseDynamicsModel
 from sb3_iq.iq.options import (
     check_batch_size,
     check_gamma,
@@ -231,12 +232,16 @@ class IQLearn(OffPolicyAlgorithm):
         demos' actions where the critic alone does not. It needs the demos' actions. 0: the SAC step alone (Lemma
         A.4). Discrete actions have no actor: their policy is softmax(Q / alpha), whose likelihood of the demos' actions
         the objective with ``value_term="expert"`` already contains
-    :param state_only_expert_term: with state-only demos and discrete actions, how the expert term of Eq. 16,
-        ``E_{a~pi}[phi(Q(s, a) - gamma V(s'))]`` at the expert's states, is taken over the policy's actions:
-        ``"sample"``, one action drawn from the policy per state (unbiased), or ``"expectation"``, exactly over every
-        action (the same expected gradient without the draw's noise; chi^2 and TV only, where it has a closed form,
-        :func:`sb3_iq.iq.losses.policy_expected_q`). Continuous actions always take one action from the actor.
-        Demos with actions have no use for it, and anything but ``"sample"`` is then refused
+    :param state_only_expert_term: with state-only demos, which action the expert term of Eq. 16 takes at the
+        expert's states. Over the policy's own actions, ``E_{a~pi}[phi(Q(s, a) - gamma V(s'))]``: ``"sample"``, one
+        action drawn from the policy per state (unbiased), or, for discrete actions, ``"expectation"``, exactly over
+        every action (the same expected gradient without the draw's noise; chi^2 and TV only, where it has a closed
+        form, :func:`sb3_iq.iq.losses.policy_expected_q`). Or ``"inverse_dynamics"``: the action that an inverse
+        dynamics model ``p(a | s, s')`` finds most likely to take the demo's ``s`` to its ``s'``, the model (an MLP
+        of the critic's hidden sizes on ``[s, s' - s]``, flat observations only) taking one gradient step on the
+        batch's agent transitions before it labels the expert ones (BCO's labelling, Torabi et al. 2018;
+        :mod:`sb3_iq.iq.inverse_dynamics`); the objective is then the one with actions. Demos with actions have no
+        use for it, and anything but ``"sample"`` is then refused
     :param offline_warmup_steps: online, gradient steps of the offline objective (expert transitions alone, value
         term ``"expert"``) taken when learning starts on a model that has not been trained yet, before the first env
         step, so that the agent's own transitions come from a policy that already imitates the demos rather than from a
@@ -404,6 +409,8 @@ class IQLearn(OffPolicyAlgorithm):
         self.weight_decay = resolve_weight_decay(weight_decay, policy_kwargs, defaults.get("weight_decay", 0.0))
         self.expert_buffer = None
         self.state_only = False
+        self.inverse_dynamics: InverseDynamicsModel | None = None
+        self.inverse_dynamics_optimizer: th.optim.Optimizer | None = None
         #: set by learn() on a VecNormalize-d env (see recover_reward)
         self.trained_on_normalized_obs = False
         self.log_ent_coef: th.Tensor | None = None
@@ -460,12 +467,58 @@ class IQLearn(OffPolicyAlgorithm):
         self.replay_buffer = allocated
         self._setup_temperature()
         self._create_aliases()
+        self._setup_inverse_dynamics()
         if isinstance(self.actor_learning_rate, float | int) or callable(self.actor_learning_rate):
             self.actor_lr_schedule: Schedule | None = FloatSchedule(self.actor_learning_rate)
         else:
             self.actor_lr_schedule = None
         if self.expert_data is not None:
             self.set_expert_data(self.expert_data)
+
+    def _setup_inverse_dynamics(self) -> None:
+        if getattr(self, "state_only_expert_term", "sample") != "inverse_dynamics":  # absent from models saved before it
+            self.inverse_dynamics, self.inverse_dynamics_optimizer = None, None
+            return
+        net_arch = self.policy_kwargs.get("net_arch")
+        if isinstance(net_arch, dict):
+            net_arch = net_arch.get("qf")
+        if net_arch is None:
+            net_arch = [256, 256] if isinstance(self.action_space, spaces.Box) else [64, 64]
+        model = InverseDynamicsModel(self.observation_space, self.action_space, list(net_arch)).to(self.device)
+        self.inverse_dynamics = model
+        # the critic's optimiser and learning rate (and so its weight decay), following the same schedule
+        self.inverse_dynamics_optimizer = self.policy.optimizer_class(
+            model.parameters(), lr=self.lr_schedule(1), **self.policy.optimizer_kwargs  # type: ignore[call-arg]
+        )
+
+    def _inverse_dynamics_optimizers(self) -> list[th.optim.Optimizer]:
+        return [] if self.inverse_dynamics_optimizer is None else [self.inverse_dynamics_optimizer]
+
+    def _inverse_dynamics_state_dicts(self) -> list[str]:
+        return [] if self.inverse_dynamics is None else ["inverse_dynamics", "inverse_dynamics_optimizer"]
+
+    def _expert_term_over_policy(self) -> bool:
+        """Eq. 16's expert term over the policy's actions: state-only demos that no inverse dynamics model labels."""
+        return self.state_only and self.inverse_dynamics is None
+
+    def _label_expert_actions(self, batch: _Batch) -> tuple[_Batch, dict[str, th.Tensor]]:
+        """With an inverse dynamics model and state-only demos: one step of the model on the batch's agent
+        transitions, then the batch with its expert rows' actions replaced by the model's most likely ones."""
+        if not self.state_only or self.inverse_dynamics is None:
+            return batch, {}
+        assert self.inverse_dynamics_optimizer is not None
+        assert isinstance(batch.observations, th.Tensor) and isinstance(batch.next_observations, th.Tensor)
+        n = batch.n_expert
+        loss, accuracy = self.inverse_dynamics.loss(batch.observations[n:], batch.actions[n:], batch.next_observations[n:])
+        self.inverse_dynamics_optimizer.zero_grad()
+        loss.backward()
+        self.inverse_dynamics_optimizer.step()
+        labels = self.inverse_dynamics.label(batch.observations[:n], batch.next_observations[:n])
+        terms = {"inverse_dynamics_loss": loss.detach()}
+        if accuracy is not None:
+            terms["inverse_dynamics_accuracy"] = accuracy
+        actions = th.cat([labels.to(batch.actions.dtype), batch.actions[n:]], dim=0)
+        return batch._replace(actions=actions), terms
 
     def _variant_policy_kwargs(self) -> dict[str, Any]:
         return {}
@@ -579,6 +632,7 @@ class IQLearn(OffPolicyAlgorithm):
     def _excluded_save_params(self) -> list[str]:
         # The demonstrations are data, not model: they are not pickled into the zip.
         excluded = ["expert_data", "expert_buffer", "actor", "critic", "critic_target", "q_net", "q_net_target"]
+        excluded += ["inverse_dynamics", "inverse_dynamics_optimizer"]  # saved as state dicts when there is one
         return [*super()._excluded_save_params(), *excluded]
 
     # ------------------------------------------------------------------ learning

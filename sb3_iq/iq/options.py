@@ -14,6 +14,7 @@ from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 
 from sb3_iq.iq import losses
+from sb3_iq.iq.inverse_dynamics import check_observation_space as check_inverse_dynamics_observations
 
 if TYPE_CHECKING:
     from sb3_iq.iq.base import IQLearn
@@ -118,8 +119,10 @@ def check_options(model: IQLearn) -> None:
             "value_term='expert' already puts the demos' log-likelihood in the objective"
         )
     expert_term = model.state_only_expert_term
-    if expert_term not in ("sample", "expectation"):
-        raise ValueError(f"state_only_expert_term must be 'sample' or 'expectation', got {expert_term!r}")
+    if expert_term not in ("sample", "expectation", "inverse_dynamics"):
+        raise ValueError(f"state_only_expert_term must be 'sample', 'expectation' or 'inverse_dynamics', got {expert_term!r}")
+    if expert_term == "inverse_dynamics" and model.observation_space is not None:
+        check_inverse_dynamics_observations(model.observation_space)
     if expert_term == "expectation" and not isinstance(model.action_space, spaces.Discrete):
         raise ValueError(
             f"state_only_expert_term='expectation' sums over a discrete policy's actions; with "

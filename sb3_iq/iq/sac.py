@@ -76,7 +76,7 @@ class IQLearnSAC(IQLearn):
 
     def train(self, gradient_steps: int, batch_size: int = 256) -> None:
         self.policy.set_training_mode(True)
-        optimizers: list[th.optim.Optimizer] = [self.critic.optimizer]
+        optimizers: list[th.optim.Optimizer] = [self.critic.optimizer, *self._inverse_dynamics_optimizers()]
         if self.ent_coef_optimizer is not None:
             optimizers.append(self.ent_coef_optimizer)
         self._update_learning_rate(optimizers)
@@ -87,7 +87,7 @@ class IQLearnSAC(IQLearn):
         critic_params = [p for group in self.critic.optimizer.param_groups for p in group["params"]]
         actor_params = [p for group in self.actor.optimizer.param_groups for p in group["params"]]
         for gradient_step in range(gradient_steps):
-            batch = self._sample_batch(batch_size)
+            batch, labelling_terms = self._label_expert_actions(self._sample_batch(batch_size))
             temperature = self._current_temperature()
             n_rows = batch.actions.shape[0]
             # The actor is sampled once per state and its actions reused: with gradient at s (V(s) and the actor
@@ -112,7 +112,7 @@ class IQLearnSAC(IQLearn):
                 data_actions.append(other_actions[n_rows:])
             q_data = self._critic_q(data_obs, th.cat(data_actions, dim=0))  # (n_critics, rows)
             q_sa = q_data[:, :n_rows]
-            if self.state_only:
+            if self._expert_term_over_policy():
                 # Eq. 16: the expert's states with the policy's actions, Q(s, a ~ pi); the critic's loss sees them as data
                 n = batch.n_expert
                 q_sa = th.cat([q_pi[:, :n], q_sa[:, n:]], dim=1)
@@ -176,6 +176,7 @@ class IQLearnSAC(IQLearn):
             if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
                 terms["ent_coef_loss"] = losses.temperature_loss(self.log_ent_coef, log_prob_s, float(self.target_entropy))
             terms["ent_coef"] = temperature
+            terms.update(labelling_terms)
             self._record_terms(terms, gradient_step)
 
             # One forward, two backward passes restricted to each network's parameters: the critic's loss
@@ -235,7 +236,7 @@ class IQLearnSAC(IQLearn):
         return q_sa, th.stack(estimates).mean(dim=0)
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
-        state_dicts = ["policy", "actor.optimizer", "critic.optimizer"]
+        state_dicts = ["policy", "actor.optimizer", "critic.optimizer", *self._inverse_dynamics_state_dicts()]
         if self.ent_coef_optimizer is not None:
             state_dicts.append("ent_coef_optimizer")
             return state_dicts, ["log_ent_coef"]

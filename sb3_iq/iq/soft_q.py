@@ -70,13 +70,13 @@ class IQLearnSoftQ(IQLearn):
 
     def train(self, gradient_steps: int, batch_size: int = 32) -> None:
         self.policy.set_training_mode(True)
-        optimizers: list[th.optim.Optimizer] = [self.policy.optimizer]
+        optimizers: list[th.optim.Optimizer] = [self.policy.optimizer, *self._inverse_dynamics_optimizers()]
         if self.ent_coef_optimizer is not None:
             optimizers.append(self.ent_coef_optimizer)
         self._update_learning_rate(optimizers)
         needs_initial = self.value_term == "v0"
         for gradient_step in range(gradient_steps):
-            batch = self._sample_batch(batch_size)
+            batch, labelling_terms = self._label_expert_actions(self._sample_batch(batch_size))
             temperature = self._current_temperature()
             n_rows = batch_size_of(batch.observations)
             actions = batch.actions.long()  # (2B, 1)
@@ -100,7 +100,7 @@ class IQLearnSoftQ(IQLearn):
                 initial_values = losses.soft_value_discrete(q_all[-batch_size_of(initial_obs) :], temperature)
             q_sa = q_s.gather(1, actions).flatten()  # (2B,)
             expert_q_variances = None
-            if self.state_only:
+            if self._expert_term_over_policy():
                 # Eq. 16: E_{a~pi}[phi(Q(s, a) - gamma V(s'))] at the expert's states: one action drawn from pi per
                 # state as the SAC-style variant does, or exactly over pi (phi of the policy's mean Q alone would be
                 # biased: see policy_action_q; the exact form adds the variance to the chi^2 term)
@@ -131,6 +131,7 @@ class IQLearnSoftQ(IQLearn):
                 entropy = -(log_pi.exp() * log_pi).sum(dim=1)
                 terms["ent_coef_loss"] = losses.temperature_loss(self.log_ent_coef, -entropy, float(self.target_entropy))
             terms["ent_coef"] = temperature
+            terms.update(labelling_terms)
             self._record_terms(terms, gradient_step)
 
             self.policy.optimizer.zero_grad()
@@ -174,7 +175,7 @@ class IQLearnSoftQ(IQLearn):
         return q_sa, next_values
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
-        state_dicts = ["policy", "policy.optimizer"]
+        state_dicts = ["policy", "policy.optimizer", *self._inverse_dynamics_state_dicts()]
         if self.ent_coef_optimizer is not None:
             state_dicts.append("ent_coef_optimizer")
             return state_dicts, ["log_ent_coef"]

@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import dataclasses
 
+import gymnasium as gym
 import numpy as np
 import pytest
+import torch as th
 
 from sb3_iq import ExpertData, IQLearn
+from sb3_iq.iq.inverse_dynamics import check_observation_space
 
 TINY = dict(net_arch=[16, 16])
 
@@ -100,7 +103,7 @@ def test_the_exact_expert_term_trains_saves_and_differs_from_the_sampled_one(car
 
 def test_the_exact_expert_term_is_refused_where_it_has_no_use_or_no_closed_form(cartpole_demos, pendulum_demos):
     states = cartpole_demos.without_actions()
-    with pytest.raises(ValueError, match="state_only_expert_term must be 'sample' or 'expectation', got 'exact'"):
+    with pytest.raises(ValueError, match="must be 'sample', 'expectation' or 'inverse_dynamics', got 'exact'"):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=states, state_only_expert_term="exact")
     with pytest.raises(ValueError, match="with Box actions the expert term takes one action from the actor"):
         IQLearn("MlpPolicy", "Pendulum-v1", expert_data=pendulum_demos.without_actions(), state_only_expert_term="expectation")
@@ -109,3 +112,99 @@ def test_the_exact_expert_term_is_refused_where_it_has_no_use_or_no_closed_form(
     with pytest.raises(ValueError, match=r"these demos have actions \('acts'\)"):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, state_only_expert_term="expectation")
     assert IQLearn("MlpPolicy", "CartPole-v1", expert_data=states, divergence="tv", state_only_expert_term="expectation")
+
+
+@pytest.mark.parametrize("env_id, demos_name", [("CartPole-v1", "cartpole_demos"), ("Pendulum-v1", "pendulum_demos")])
+def test_inverse_dynamics_labels_train_save_and_reload(env_id, demos_name, request, tmp_path):
+    states = request.getfixturevalue(demos_name).without_actions()
+    losses = {}
+    for expert_term in ("sample", "inverse_dynamics"):
+        model = IQLearn(
+            "MlpPolicy",
+            env_id,
+            expert_data=states,
+            batch_size=8,
+            learning_starts=20,
+            policy_kwargs=TINY,
+            seed=0,
+            state_only_expert_term=expert_term,
+        )
+        model.learn(60)
+        losses[expert_term] = model.logger.name_to_value["train/loss"]
+    assert losses["sample"] != losses["inverse_dynamics"]  # the labels reach the objective
+    logged = model.logger.name_to_value
+    assert np.isfinite(logged["train/inverse_dynamics_loss"])
+    assert ("train/inverse_dynamics_accuracy" in logged) == (env_id == "CartPole-v1")
+    assert model.inverse_dynamics is not None
+    layers = [layer for layer in model.inverse_dynamics.net if isinstance(layer, th.nn.Linear)]
+    assert [layer.out_features for layer in layers[:-1]] == TINY["net_arch"]  # the critic's hidden sizes
+    model.save(tmp_path / "idm.zip")
+    loaded = IQLearn.load(tmp_path / "idm.zip")
+    assert loaded.state_only_expert_term == "inverse_dynamics" and loaded.inverse_dynamics is not None
+    for saved, restored in zip(model.inverse_dynamics.parameters(), loaded.inverse_dynamics.parameters(), strict=True):
+        np.testing.assert_array_equal(saved.detach().numpy(), restored.detach().numpy())
+    assert loaded.inverse_dynamics_optimizer.state_dict()["state"]  # Adam's moments came back too
+
+
+def test_inverse_dynamics_labels_only_the_expert_rows_and_learns_from_the_agents(cartpole_demos):
+    def trained_model() -> IQLearn:
+        model = IQLearn(
+            "MlpPolicy", "CartPole-v1", expert_data=cartpole_demos.without_actions(), learning_starts=20,
+            policy_kwargs=TINY, state_only_expert_term="inverse_dynamics", seed=0,
+        )  # fmt: skip
+        model.learn(40)
+        return model
+
+    model = trained_model()
+    batch = model._sample_batch(8)  # 8 expert rows, then 8 of the agent's
+    before = [p.detach().clone() for p in model.inverse_dynamics.parameters()]
+    labelled, terms = model._label_expert_actions(batch)
+    np.testing.assert_array_equal(labelled.actions[8:].numpy(), batch.actions[8:].numpy())
+    expected = model.inverse_dynamics.label(batch.observations[:8], batch.next_observations[:8])
+    np.testing.assert_array_equal(labelled.actions[:8].numpy(), expected.numpy())
+    assert set(terms) == {"inverse_dynamics_loss", "inverse_dynamics_accuracy"}
+    assert any(not th.equal(a, b) for a, b in zip(before, model.inverse_dynamics.parameters(), strict=True))
+    # The model's step reads the agent's rows alone: garbage in the expert rows gives the same loss (same seed, same
+    # state) and the same parameters after the step.
+    twin = trained_model()
+    garbage = batch._replace(observations=th.cat([th.full_like(batch.observations[:8], 1e3), batch.observations[8:]]))
+    _, twin_terms = twin._label_expert_actions(garbage)
+    assert th.equal(terms["inverse_dynamics_loss"], twin_terms["inverse_dynamics_loss"])
+    for a, b in zip(model.inverse_dynamics.parameters(), twin.inverse_dynamics.parameters(), strict=True):
+        assert th.equal(a, b)
+
+
+def test_inverse_dynamics_is_refused_with_actions_or_observations_it_cannot_read(cartpole_demos):
+    with pytest.raises(ValueError, match=r"these demos have actions \('acts'\)"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, state_only_expert_term="inverse_dynamics")
+    with pytest.raises(ValueError, match="needs flat Box or Discrete observations, got Dict"):
+        check_observation_space(gym.spaces.Dict({"a": gym.spaces.Box(-1, 1, (2,))}))
+    with pytest.raises(ValueError, match="needs flat Box or Discrete observations"):
+        check_observation_space(gym.spaces.Box(0, 255, (3, 32, 32), dtype=np.uint8))
+
+
+def test_the_soft_q_update_takes_the_labelled_actions_in_the_expert_term(cartpole_demos, monkeypatch):
+    model = IQLearn(
+        "MlpPolicy", "CartPole-v1", expert_data=cartpole_demos.without_actions(), batch_size=8, learning_starts=20,
+        policy_kwargs=TINY, state_only_expert_term="inverse_dynamics", seed=0,
+    )  # fmt: skip
+    model.learn(30)
+    seen: dict[str, th.Tensor] = {}
+    label_batch, critic_objective = model._label_expert_actions, model._critic_objective
+
+    def recording_labels(batch):
+        labelled, terms = label_batch(batch)
+        seen["batch"] = labelled
+        return labelled, terms
+
+    def recording_objective(q_sa, *args):
+        batch = seen["batch"]
+        with th.no_grad():
+            seen["expected"] = model.policy.q_values(batch.observations).gather(1, batch.actions.long()).flatten()
+        seen["q_sa"] = q_sa.detach()
+        return critic_objective(q_sa, *args)
+
+    monkeypatch.setattr(model, "_label_expert_actions", recording_labels)
+    monkeypatch.setattr(model, "_critic_objective", recording_objective)
+    model.train(1, batch_size=8)
+    th.testing.assert_close(seen["q_sa"], seen["expected"])  # Q(s_E, label) and Q(s, a) of the agent's rows
