@@ -283,18 +283,36 @@ def grid_tables(grid_rows: list[dict[str, Any]], images: Path | None = None) -> 
         ]
 
         def cell_of(row: dict[str, Any]) -> tuple[Any, ...]:
-            return row["env_id"], row["n_demos"], row["budget"], row["variant"], row.get("config", "defaults")
+            # the variant of a run with the demos' actions sorts after every state-only setting of its cell
+            variant = row["variant"] if row.get("state_only") else f"~with actions:{row['variant']}"
+            return row["env_id"], row["n_demos"], row["budget"], variant, row.get("config", "defaults")
+
+        # Beside each cell, IQ-Learn on the same demos, budget and settings with their actions kept (its current
+        # defaults): how much of a shortfall is the states-only objective's and how much the online settings'.
+        def demos_of(row: dict[str, Any]) -> tuple[Any, ...]:
+            return row["env_id"], row.get("demos"), row["n_demos"], row["budget"], row.get("config")
+
+        same_cell = {demos_of(r) for r in state}
+        state += [
+            r
+            for r in grid_rows
+            if r["method"] == "iq" and r["online"] and not r.get("state_only") and not r.get("quick")
+            and r["variant"] == "default" and demos_of(r) in same_cell
+        ]  # fmt: skip
 
         # the library defaults first in each cell, then runs of other settings (or of earlier defaults), by name
         for key in sorted({cell_of(r) for r in state}, key=lambda k: (*k[:3], k[3] != "default", k[3])):
             rs = [r for r in state if cell_of(r) == key]
             best, normalised = np.mean([r["best_return"] for r in rs]), np.mean([r["normalised_final"] for r in rs])
+            variant, with_actions = key[3].removeprefix("~with actions:"), key[3].startswith("~with actions:")
             if key[4] == "defaults":  # the library defaults, or a setting that differs from them
-                setting = "defaults" if key[3] == "default" else f"`{key[3]}`"
+                setting = "defaults" if variant == "default" else f"`{variant}`"
             else:  # the env's hyperparams/iq.yml entry, or a setting that differs from it
-                setting = "hyperparams/iq.yml" if key[3] == "default" else f"hyperparams/iq.yml, `{key[3]}`"
+                setting = "hyperparams/iq.yml" if variant == "default" else f"hyperparams/iq.yml, `{variant}`"
+            if with_actions:
+                setting = f"{setting}, **with the demos' actions**"
             lines.append(f"| {key[0]} | {key[1]} | {setting} | {_mean_std([r['final_return'] for r in rs])} | {best:.1f} | "
-                         f"{normalised:.2f} | {len(rs)} | {paper.get(key[:2], '-')} |")  # fmt: skip
+                         f"{normalised:.2f} | {len(rs)} | {'-' if with_actions else paper.get(key[:2], '-')} |")  # fmt: skip
         out["state"] = lines
     ablation = [
         r

@@ -136,6 +136,28 @@ def test_the_state_only_table_keeps_the_defaults_apart_from_earlier_defaults():
     assert len(lines) == 4
 
 
+def test_the_state_only_table_sets_the_same_cell_with_actions_beside_it():
+    def row(state_only: bool, final: float, **changes) -> dict:
+        base = dict(env_id="LunarLander-v3", demos="LunarLander-v3_ppo-s1", n_demos=10, budget=300_000, variant="default",
+                    seed=0, state_only=state_only, config="defaults", split="report", online=True, final_return=final,
+                    best_return=final, normalised_final=final / 260, method="iq")  # fmt: skip
+        return {**base, **changes}
+
+    rows = [
+        row(True, -100.0),
+        row(False, 250.0),
+        row(False, 1.0, demos="LunarLander-v3"),  # another expert's demos: not the same cell
+        row(False, 2.0, variant="target_clip=none"),  # not the current defaults
+        row(False, 3.0, online=False),  # offline
+        row(False, 4.0, method="bc"),
+    ]
+    lines = irl_report.grid_tables(rows)["state"]
+    assert len(lines) == 4
+    assert lines[2].startswith("| LunarLander-v3 | 10 | defaults | -100.0 +- 0.0 |") and lines[2].endswith("| 220 +- 69 |")
+    assert lines[3].startswith("| LunarLander-v3 | 10 | defaults, **with the demos' actions** | 250.0 +- 0.0 |")
+    assert lines[3].endswith("| 1 | - |")  # the paper's figure is for states alone
+
+
 def test_the_state_only_table_names_an_entry_of_the_yaml_and_keeps_it_apart_from_the_defaults():
     def row(config: str, final: float) -> dict:
         return dict(env_id="Hopper-v5", n_demos=1, budget=300_000, variant="default", seed=0, state_only=True, config=config,
