@@ -15,6 +15,12 @@ from sb3_iq.iq.inverse_dynamics import check_observation_space
 TINY = dict(net_arch=[16, 16])
 
 
+def tiny_state_only_model(env_id: str, states: ExpertData, expert_term: str, **kwargs) -> IQLearn:
+    """A small online model on state-only demos, with the given form of the expert term."""
+    settings = dict(batch_size=8, learning_starts=20, policy_kwargs=TINY, seed=0, state_only_expert_term=expert_term)
+    return IQLearn("MlpPolicy", env_id, expert_data=states, **{**settings, **kwargs})
+
+
 def test_demos_without_actions_load_and_say_so(cartpole_demos, tmp_path):
     states = cartpole_demos.without_actions()
     assert not states.has_actions and states.acts is None and states.act_shape is None
@@ -83,16 +89,7 @@ def test_the_exact_expert_term_trains_saves_and_differs_from_the_sampled_one(car
     states = cartpole_demos.without_actions()
     losses = {}
     for expert_term in ("sample", "expectation"):
-        model = IQLearn(
-            "MlpPolicy",
-            "CartPole-v1",
-            expert_data=states,
-            batch_size=8,
-            learning_starts=20,
-            policy_kwargs=TINY,
-            seed=0,
-            state_only_expert_term=expert_term,
-        )
+        model = tiny_state_only_model("CartPole-v1", states, expert_term)
         model.learn(40)
         losses[expert_term] = model.logger.name_to_value["train/loss"]
         assert np.isfinite(losses[expert_term])
@@ -119,16 +116,7 @@ def test_inverse_dynamics_labels_train_save_and_reload(env_id, demos_name, reque
     states = request.getfixturevalue(demos_name).without_actions()
     losses = {}
     for expert_term in ("sample", "inverse_dynamics"):
-        model = IQLearn(
-            "MlpPolicy",
-            env_id,
-            expert_data=states,
-            batch_size=8,
-            learning_starts=20,
-            policy_kwargs=TINY,
-            seed=0,
-            state_only_expert_term=expert_term,
-        )
+        model = tiny_state_only_model(env_id, states, expert_term)
         model.learn(60)
         losses[expert_term] = model.logger.name_to_value["train/loss"]
     assert losses["sample"] != losses["inverse_dynamics"]  # the labels reach the objective
@@ -148,10 +136,7 @@ def test_inverse_dynamics_labels_train_save_and_reload(env_id, demos_name, reque
 
 def test_inverse_dynamics_labels_only_the_expert_rows_and_learns_from_the_agents(cartpole_demos):
     def trained_model() -> IQLearn:
-        model = IQLearn(
-            "MlpPolicy", "CartPole-v1", expert_data=cartpole_demos.without_actions(), learning_starts=20,
-            policy_kwargs=TINY, state_only_expert_term="inverse_dynamics", seed=0,
-        )  # fmt: skip
+        model = tiny_state_only_model("CartPole-v1", cartpole_demos.without_actions(), "inverse_dynamics", batch_size=32)
         model.learn(40)
         return model
 
@@ -184,10 +169,7 @@ def test_inverse_dynamics_is_refused_with_actions_or_observations_it_cannot_read
 
 
 def test_the_soft_q_update_takes_the_labelled_actions_in_the_expert_term(cartpole_demos, monkeypatch):
-    model = IQLearn(
-        "MlpPolicy", "CartPole-v1", expert_data=cartpole_demos.without_actions(), batch_size=8, learning_starts=20,
-        policy_kwargs=TINY, state_only_expert_term="inverse_dynamics", seed=0,
-    )  # fmt: skip
+    model = tiny_state_only_model("CartPole-v1", cartpole_demos.without_actions(), "inverse_dynamics")
     model.learn(30)
     seen: dict[str, th.Tensor] = {}
     label_batch, critic_objective = model._label_expert_actions, model._critic_objective
