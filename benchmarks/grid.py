@@ -170,6 +170,14 @@ STATE_ONLY = (
         for n in (1, 10)
     ]
 )
+#: Table 8's settings on the tuning experts' demos, where the state-only default is chosen. The rule, fixed before any of
+#: these runs: the form of the expert term ``inverse_dynamics`` replaces ``sample`` as the default if, in both cells, its
+#: mean normalised final score (CartPole seeds 0-4, LunarLander seeds 0-2) is at least ``sample``'s minus 0.05, and in
+#: one of them at least ``sample``'s plus 0.10. Otherwise ``sample`` stays.
+STATE_ONLY_TUNE = [
+    Cell("CartPole-v1", "CartPole-v1_ppo", 1, 1, True, 50_000, "tune", config="defaults", state_only=True),
+    Cell("LunarLander-v3", "LunarLander-v3", 10, 1, True, 300_000, "tune", config="defaults", state_only=True),
+]
 UNLISTED = [
     Cell(env, env, n, 1, True, budget, "report", config="defaults")
     for env, budget in (
@@ -211,6 +219,7 @@ SUITES: dict[str, tuple[list[Cell], tuple[str, ...]]] = {
     "mujoco-tune": (MUJOCO_TUNE, ("iq", "bc")),
     "unlisted-report": (UNLISTED, ("iq", "bc", "sqil")),
     "state-only": (STATE_ONLY, ("iq",)),
+    "state-only-tune": (STATE_ONLY_TUNE, ("iq",)),
     "online-discrete-tune": ([c for c in ONLINE_DISCRETE if c.split == "tune"], ("iq", "bc", "sqil")),
     "online-discrete-report": ([c for c in ONLINE_DISCRETE if c.split == "report"], ("iq", "bc", "sqil")),
     "online-continuous-tune": (ONLINE_CONTINUOUS_TUNE, ("iq", "bc", "sqil")),

@@ -273,7 +273,7 @@ def plot_ablation(ablation: list[dict[str, Any]], path: Path) -> bool:
 def grid_tables(grid_rows: list[dict[str, Any]], images: Path | None = None) -> dict[str, list[str]]:
     """State-only cells (Table 8) and the divergence / gamma ablations, from the benchmark grid's results."""
     out: dict[str, list[str]] = {}
-    state = [r for r in grid_rows if r.get("state_only") and not r.get("quick")]
+    state = [r for r in grid_rows if r.get("state_only") and not r.get("quick") and r.get("split") == "report"]
     if state:
         paper = {("CartPole-v1", 1): "452 +- 50", ("CartPole-v1", 10): "485 +- 25", ("LunarLander-v3", 1): "20 +- 102",
                  ("LunarLander-v3", 10): "220 +- 69", ("Hopper-v5", 1): "2507", ("Hopper-v5", 10): "3465"}  # fmt: skip
@@ -314,6 +314,23 @@ def grid_tables(grid_rows: list[dict[str, Any]], images: Path | None = None) -> 
             lines.append(f"| {key[0]} | {key[1]} | {setting} | {_mean_std([r['final_return'] for r in rs])} | {best:.1f} | "
                          f"{normalised:.2f} | {len(rs)} | {'-' if with_actions else paper.get(key[:2], '-')} |")  # fmt: skip
         out["state"] = lines
+    # the same settings on the tuning experts' demos, where the state-only default is chosen: each form of the
+    # expert term, seed by seed
+    tune = [r for r in grid_rows if r.get("state_only") and not r.get("quick") and r.get("split") == "tune"]
+    if tune:
+        lines = [
+            "| env | demos | demo file | setting | final return | normalised final, seed by seed | normalised final | seeds |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for key in sorted({(r["env_id"], r["n_demos"], r["demos"], r["variant"]) for r in tune},
+                          key=lambda k: (*k[:3], k[3] != "default", k[3])):  # fmt: skip
+            rs = sorted((r for r in tune if (r["env_id"], r["n_demos"], r["demos"], r["variant"]) == key),
+                        key=lambda r: r["seed"])  # fmt: skip
+            setting = "defaults" if key[3] == "default" else f"`{key[3]}`"
+            by_seed = ", ".join(f"{r['normalised_final']:.2f}" for r in rs)
+            lines.append(f"| {key[0]} | {key[1]} | `{key[2]}` | {setting} | {_mean_std([r['final_return'] for r in rs])} | "
+                         f"{by_seed} | {np.mean([r['normalised_final'] for r in rs]):.2f} | {len(rs)} |")  # fmt: skip
+        out["state_tune"] = lines
     ablation = [
         r
         for r in grid_rows
@@ -355,6 +372,7 @@ def report(results: Path, images: Path) -> None:
         ("### Reward transfer", transfer_table(rows)),
         ("### Reward correlation (Table 7)", correlation_table(rows, images)),
         ("### State-only imitation (Table 8)", from_grid.get("state", [])),
+        ("### State-only imitation on the tuning demos", from_grid.get("state_tune", [])),
         ("### State-only rewards in a maze (Fig. 5)", pointmaze_section(rows, images)),
         ("### Initial-state shift (Appendix F.1.1)", shifted_table(rows)),
         ("### Ablations (Appendix B.2, C.3, E.2)", from_grid.get("ablation", [])),

@@ -120,7 +120,12 @@ def test_state_only_cells_train_on_demos_without_actions():
     import grid as grid_module
 
     cells = grid_module.SUITES["state-only"][0]
-    assert cells and all(cell.state_only for cell in cells)
+    assert cells and all(cell.state_only and cell.split == "report" for cell in cells)
+    # the same settings on the tuning experts' demos, where the state-only default is chosen
+    tune = grid_module.SUITES["state-only-tune"][0]
+    assert tune and all(cell.state_only and cell.split == "tune" for cell in tune)
+    assert {cell.demos for cell in tune}.isdisjoint(cell.demos for cell in cells)
+    cells = cells + tune
     for cell in cells:
         assert not grid_module.load_demos(cell, 0).has_actions, cell
     with_actions = next(cell for cell in grid_module.SUITES["online-discrete-report"][0] if cell.env_id == "CartPole-v1")

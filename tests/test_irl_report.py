@@ -158,6 +158,23 @@ def test_the_state_only_table_sets_the_same_cell_with_actions_beside_it():
     assert lines[3].endswith("| 1 | - |")  # the paper's figure is for states alone
 
 
+def test_state_only_runs_on_the_tuning_demos_stay_out_of_table_8_and_show_each_form_seed_by_seed():
+    def row(split: str, variant: str, seed: int, final: float) -> dict:
+        demos = "CartPole-v1_ppo" if split == "tune" else "CartPole-v1_ppo-s1"
+        return dict(env_id="CartPole-v1", demos=demos, n_demos=1, budget=50_000, variant=variant, seed=seed,
+                    state_only=True, config="defaults", split=split, online=True, final_return=final, best_return=final,
+                    normalised_final=final / 500, method="iq")  # fmt: skip
+
+    rows = [row("report", "default", 0, 400.0), row("tune", "default", 1, 250.0), row("tune", "default", 0, 500.0),
+            row("tune", "state_only_expert_term=inverse_dynamics", 0, 50.0)]  # fmt: skip
+    tables = irl_report.grid_tables(rows)
+    assert len(tables["state"]) == 3 and tables["state"][2].startswith("| CartPole-v1 | 1 | defaults | 400.0 +- 0.0 |")
+    tune = tables["state_tune"]
+    assert len(tune) == 4
+    assert tune[2].startswith("| CartPole-v1 | 1 | `CartPole-v1_ppo` | defaults | 375.0 +- 125.0 | 1.00, 0.50 | 0.75 | 2 |")
+    assert tune[3].startswith("| CartPole-v1 | 1 | `CartPole-v1_ppo` | `state_only_expert_term=inverse_dynamics` |")
+
+
 def test_the_state_only_table_names_an_entry_of_the_yaml_and_keeps_it_apart_from_the_defaults():
     def row(config: str, final: float) -> dict:
         return dict(env_id="Hopper-v5", n_demos=1, budget=300_000, variant="default", seed=0, state_only=True, config=config,
