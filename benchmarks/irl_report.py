@@ -270,6 +270,47 @@ def plot_ablation(ablation: list[dict[str, Any]], path: Path) -> bool:
     return True
 
 
+#: The rule for the state-only default, fixed before any run on the tuning demos (``grid.py run state-only-tune``): the
+#: inferred actions replace the one-action form if, in every cell, their mean normalised final score over the cell's
+#: seeds is at most ``RULE_NOT_WORSE`` below the one-action form's, and in one cell at least ``RULE_LEAD`` above it.
+RULE_SEEDS = {("CartPole-v1", 1): 5, ("LunarLander-v3", 10): 3}
+RULE_NOT_WORSE, RULE_LEAD = 0.05, 0.10
+RULE_CANDIDATE = "state_only_expert_term=inverse_dynamics"
+
+
+def _demos(n: int) -> str:
+    return f"{n} demo" if n == 1 else f"{n} demos"
+
+
+def state_only_rule(tune_rows: list[dict[str, Any]]) -> str:
+    """Where the rule for the state-only default stands on the tuning runs: met, not met, or what is left to run."""
+    leads, missing = {}, []
+    for (env_id, n_demos), n_seeds in RULE_SEEDS.items():
+        means = {}
+        for variant in ("default", RULE_CANDIDATE):
+            cell = (env_id, n_demos, variant)
+            scores = {r["seed"]: r["normalised_final"] for r in tune_rows
+                      if (r["env_id"], r["n_demos"], r["variant"]) == cell and r["seed"] < n_seeds}  # fmt: skip
+            if len(scores) < n_seeds:
+                missing.append(f"{env_id} {_demos(n_demos)} `{variant}` seeds {sorted(set(range(n_seeds)) - set(scores))}")
+            else:
+                means[variant] = float(np.mean(list(scores.values())))
+        if len(means) == 2:
+            # to two decimals, as the tables show the scores
+            leads[f"{env_id}, {_demos(n_demos)}"] = round(means[RULE_CANDIDATE] - means["default"], 2)
+    measured = "; ".join(f"{cell}: {lead:+.2f}" for cell, lead in leads.items()) or "no cell complete"
+    if any(lead < -RULE_NOT_WORSE for lead in leads.values()):
+        verdict = "Not met, the default stays `sample`"
+    elif missing:
+        verdict = "Not decided yet; to run: " + ", ".join(missing)
+    elif any(lead >= RULE_LEAD for lead in leads.values()):
+        verdict = "Met: `inverse_dynamics` becomes the default"
+    else:
+        verdict = "Not met, the default stays `sample`"
+    return (f"The rule (inferred actions against the one-action form, mean normalised final; at most {RULE_NOT_WORSE:.2f} "
+            f"behind in every cell, {RULE_LEAD:.2f} ahead in one): {measured}. {verdict}.")  # fmt: skip
+
+
 def grid_tables(grid_rows: list[dict[str, Any]], images: Path | None = None) -> dict[str, list[str]]:
     """State-only cells (Table 8) and the divergence / gamma ablations, from the benchmark grid's results."""
     out: dict[str, list[str]] = {}
@@ -330,7 +371,7 @@ def grid_tables(grid_rows: list[dict[str, Any]], images: Path | None = None) -> 
             by_seed = ", ".join(f"{r['normalised_final']:.2f}" for r in rs)
             lines.append(f"| {key[0]} | {key[1]} | `{key[2]}` | {setting} | {_mean_std([r['final_return'] for r in rs])} | "
                          f"{by_seed} | {np.mean([r['normalised_final'] for r in rs]):.2f} | {len(rs)} |")  # fmt: skip
-        out["state_tune"] = lines
+        out["state_tune"] = [*lines, "", state_only_rule(tune)]
     ablation = [
         r
         for r in grid_rows

@@ -170,9 +170,30 @@ def test_state_only_runs_on_the_tuning_demos_stay_out_of_table_8_and_show_each_f
     tables = irl_report.grid_tables(rows)
     assert len(tables["state"]) == 3 and tables["state"][2].startswith("| CartPole-v1 | 1 | defaults | 400.0 +- 0.0 |")
     tune = tables["state_tune"]
-    assert len(tune) == 4
+    assert len(tune) == 6 and tune[5].startswith("The rule ")
     assert tune[2].startswith("| CartPole-v1 | 1 | `CartPole-v1_ppo` | defaults | 375.0 +- 125.0 | 1.00, 0.50 | 0.75 | 2 |")
     assert tune[3].startswith("| CartPole-v1 | 1 | `CartPole-v1_ppo` | `state_only_expert_term=inverse_dynamics` |")
+
+
+def test_the_rule_for_the_state_only_default_waits_for_its_seeds_and_decides_on_the_margins():
+    def rows(env_id: str, n_demos: int, variant: str, scores: list[float]) -> list[dict]:
+        return [dict(env_id=env_id, n_demos=n_demos, variant=variant, seed=seed, normalised_final=score)
+                for seed, score in enumerate(scores)]  # fmt: skip
+
+    labels = irl_report.RULE_CANDIDATE
+    cartpole = rows("CartPole-v1", 1, "default", [0.8] * 5) + rows("CartPole-v1", 1, labels, [0.88] * 5)
+    waiting = irl_report.state_only_rule(cartpole + rows("LunarLander-v3", 10, "default", [0.5]))
+    assert "CartPole-v1, 1 demo: +0.08" in waiting
+    assert "Not decided yet" in waiting and "LunarLander-v3 10 demos `default` seeds [1, 2]" in waiting
+    # a lead of 0.10 in one cell and no more than 0.05 behind in the other
+    lunar = rows("LunarLander-v3", 10, "default", [0.5] * 3)
+    assert "Met: `inverse_dynamics`" in irl_report.state_only_rule(
+        cartpole + lunar + rows("LunarLander-v3", 10, labels, [0.6] * 3)
+    )
+    assert "Not met" in irl_report.state_only_rule(cartpole + lunar + rows("LunarLander-v3", 10, labels, [0.55] * 3))
+    # more than 0.05 behind in one complete cell decides it before the other cell has run
+    behind = rows("CartPole-v1", 1, "default", [0.8] * 5) + rows("CartPole-v1", 1, labels, [0.7] * 5)
+    assert "Not met" in irl_report.state_only_rule(behind)
 
 
 def test_the_state_only_table_names_an_entry_of_the_yaml_and_keeps_it_apart_from_the_defaults():
