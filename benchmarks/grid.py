@@ -170,10 +170,8 @@ STATE_ONLY = (
         for n in (1, 10)
     ]
 )
-#: Table 8's settings on the tuning experts' demos, where the state-only default is chosen. The rule, fixed before any of
-#: these runs (``irl_report.state_only_rule`` applies it): the form of the expert term ``inverse_dynamics`` replaces
-#: ``sample`` as the default if, in both cells, its mean normalised final score (CartPole seeds 0-4, LunarLander seeds
-#: 0-2) is at least ``sample``'s minus 0.05, and in one of them at least ``sample``'s plus 0.10. Otherwise ``sample`` stays.
+#: Table 8's settings on the tuning experts' demos, where the state-only default is chosen (``inverse_dynamics`` against
+#: ``sample``) by a rule fixed before any of these runs: ``irl_report.state_only_rule``.
 STATE_ONLY_TUNE = [
     Cell("CartPole-v1", "CartPole-v1_ppo", 1, 1, True, 50_000, "tune", config="defaults", state_only=True),
     Cell("LunarLander-v3", "LunarLander-v3", 10, 1, True, 300_000, "tune", config="defaults", state_only=True),
