@@ -299,11 +299,11 @@ def state_only_rule(tune_rows: list[dict[str, Any]]) -> str:
             # to two decimals, as the tables show the scores
             leads[f"{env_id}, {_demos(n_demos)}"] = round(means[RULE_CANDIDATE] - means["default"], 2)
     measured = "; ".join(f"{cell}: {lead:+.2f}" for cell, lead in leads.items()) or "no cell complete"
-    if any(lead < -RULE_NOT_WORSE for lead in leads.values()):
-        verdict = "Not met, the default stays `sample`"
-    elif missing:
+    # one complete cell too far behind decides it before the others have run
+    behind = any(lead < -RULE_NOT_WORSE for lead in leads.values())
+    if missing and not behind:
         verdict = "Not decided yet; to run: " + ", ".join(missing)
-    elif any(lead >= RULE_LEAD for lead in leads.values()):
+    elif not behind and any(lead >= RULE_LEAD for lead in leads.values()):
         verdict = "Met: `inverse_dynamics` becomes the default"
     else:
         verdict = "Not met, the default stays `sample`"
