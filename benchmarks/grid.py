@@ -504,6 +504,8 @@ def resolved_settings(model: Any) -> dict[str, Any] | None:
     if not isinstance(model, IQLearn):  # SQIL's classes are IQLearn variants
         return None
     values = {key: getattr(model, key, None) for key in RESOLVED}
+    if model.state_only:  # the form of the expert term its demos without actions got, "auto" resolved
+        values["state_only_expert_term"] = model._state_only_expert_term_in_use()
     plain = int | float | str | bool | type(None)
     return {key: value if isinstance(value, plain) else repr(value) for key, value in values.items()}
 

@@ -350,8 +350,10 @@ def pointmaze(seeds: list[int]) -> None:
         model = IQLearn(
             "MlpPolicy", gym.wrappers.TimeLimit(PointMaze(), 60), expert_data=demos, learning_starts=1000, seed=seed
         )
-        # The episode ends at the goal: a run is of the value after a termination that the defaults resolved to
-        if done("pointmaze", seed=seed, terminal_value=model.terminal_value):
+        # The episode ends at the goal: a run is of the value after a termination that the defaults resolved to, and
+        # of the form of the state-only expert term they resolved to
+        expert_term = model._state_only_expert_term_in_use()
+        if done("pointmaze", seed=seed, terminal_value=model.terminal_value, state_only_expert_term=expert_term):
             continue
         model.learn(30_000)
         mean, _ = evaluate_policy(model, make_vec_env(lambda: PointMaze(), n_envs=5, seed=seed), n_eval_episodes=20)
@@ -360,7 +362,8 @@ def pointmaze(seeds: list[int]) -> None:
         xs = np.linspace(-0.95, 0.95, 39)
         grid = np.array([[x, y] for y in xs for x in xs], dtype=np.float32)
         rewards = model.recover_reward(grid, None, grid)
-        record(dict(experiment="pointmaze", seed=seed, terminal_value=model.terminal_value, mean_return=float(mean),
+        record(dict(experiment="pointmaze", seed=seed, terminal_value=model.terminal_value,
+                    state_only_expert_term=expert_term, mean_return=float(mean),
                     expert_return=float(expert_mean),
                     reward_map=rewards.reshape(len(xs), len(xs)).tolist(), axis=xs.tolist()))  # fmt: skip
 

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_iq.envs.point_maze import PointMaze
 from sb3_iq.iq import IQLearnSAC
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "irl.md"
@@ -175,13 +176,20 @@ def pointmaze_section(rows: list[dict[str, Any]], images: Path) -> list[str]:
     if not every:
         return []
 
-    # The episode ends at the goal, so the value after a termination matters: the plot and the first line are the
-    # runs of the library's current default, the runs of any other setting follow.
+    # The episode ends at the goal, so the value after a termination matters, and the demos hold states alone, so the
+    # form of the expert term does: the plot and the first line are the runs of the library's current defaults, the
+    # runs of any other setting follow.
     def setting_of(r: dict[str, Any]) -> str:
-        return r.get("terminal_value", "zero")  # rows written before the setting was recorded ran with V = 0
+        # rows written before a setting was recorded ran with V = 0, and with one action drawn from the policy
+        terminal_value, expert_term = r.get("terminal_value", "zero"), r.get("state_only_expert_term", "sample")
+        return f"`terminal_value={terminal_value}`, `state_only_expert_term={expert_term}`"
 
-    current = IQLearnSAC.variant_defaults["online"]["terminal_value"]
-    runs = [r for r in every if setting_of(r) == current] or every
+    maze_defaults = IQLearnSAC("MlpPolicy", PointMaze(), _init_setup_model=False)
+    current = setting_of(dict(terminal_value=maze_defaults.terminal_value,
+                              state_only_expert_term=maze_defaults._state_only_expert_term_in_use()))  # fmt: skip
+    # until the current defaults have run, the plot and the first line are of the latest setting that did
+    shown = current if any(setting_of(r) == current for r in every) else setting_of(every[-1])
+    runs = [r for r in every if setting_of(r) == shown]
     others = [r for r in every if r not in runs]
     import matplotlib
 
@@ -205,11 +213,12 @@ def pointmaze_section(rows: list[dict[str, Any]], images: Path) -> list[str]:
         return ", ".join(f"{r['mean_return']:.1f} (seed {r['seed']})" for r in sorted(rs, key=lambda r: r["seed"]))
 
     setting = setting_of(runs[0])
-    lines = [f"Final returns of the state-only policy, `terminal_value={setting}`: {returns(runs)}; "
-             f"the scripted expert: {run['expert_return']:.1f}."]  # fmt: skip
+    lines = [] if shown == current else [f"No run with the current defaults ({current}) yet."]
+    lines.append(f"Final returns of the state-only policy, {setting}: {returns(runs)}; "
+                 f"the scripted expert: {run['expert_return']:.1f}.")  # fmt: skip
     for value in sorted({setting_of(r) for r in others}):
-        lines.append(f"With `terminal_value={value}`: {returns([r for r in others if setting_of(r) == value])}.")
-    return [*lines, "", f"![PointMaze state reward, terminal_value={setting}](images/irl_pointmaze.png)"]
+        lines.append(f"With {value}: {returns([r for r in others if setting_of(r) == value])}.")
+    return [*lines, "", f"![PointMaze state reward, {setting.replace('`', '')}](images/irl_pointmaze.png)"]
 
 
 def shifted_table(rows: list[dict[str, Any]]) -> list[str]:

@@ -107,19 +107,26 @@ def test_ablation_labels_name_what_the_defaults_resolved_to():
 
 
 def test_the_maze_section_shows_the_current_default_first_and_keeps_other_settings_apart(tmp_path):
-    def maze_row(seed: int, mean_return: float, terminal_value: str | None) -> dict:
+    def maze_row(seed: int, mean_return: float, terminal_value: str | None, expert_term: str | None = None) -> dict:
         row = dict(experiment="pointmaze", seed=seed, mean_return=mean_return, expert_return=-13.7,
                    reward_map=[[0.0, 1.0], [2.0, 3.0]], axis=[-0.5, 0.5])  # fmt: skip
-        return row if terminal_value is None else row | {"terminal_value": terminal_value}
+        row |= {} if terminal_value is None else {"terminal_value": terminal_value}
+        return row | ({} if expert_term is None else {"state_only_expert_term": expert_term})
 
-    # rows written before the setting was recorded ran with V = 0 after a termination
-    rows = [maze_row(0, -97.8, None), maze_row(1, -14.8, "zero"), maze_row(0, -20.0, "learned"), maze_row(1, -30.0, "learned")]
-    lines = irl_report.pointmaze_section(rows, tmp_path)
-    assert irl_report.IQLearnSAC.variant_defaults["online"]["terminal_value"] == "learned"
-    assert lines[0].startswith(
-        "Final returns of the state-only policy, `terminal_value=learned`: -20.0 (seed 0), -30.0 (seed 1)"
+    # rows written before a setting was recorded ran with V = 0 after a termination and one action from the policy
+    earlier = [maze_row(0, -97.8, None), maze_row(1, -14.8, "zero"), maze_row(0, -20.0, "learned")]
+    lines = irl_report.pointmaze_section(earlier, tmp_path)
+    current = "`terminal_value=learned`, `state_only_expert_term=inverse_dynamics`"
+    assert lines[0] == f"No run with the current defaults ({current}) yet."
+    assert lines[1].startswith(
+        "Final returns of the state-only policy, `terminal_value=learned`, `state_only_expert_term=sample`: -20.0 (seed 0)"
     )
-    assert lines[1] == "With `terminal_value=zero`: -97.8 (seed 0), -14.8 (seed 1)."
+    assert lines[2] == "With `terminal_value=zero`, `state_only_expert_term=sample`: -97.8 (seed 0), -14.8 (seed 1)."
+    rows = [*earlier, maze_row(1, -30.0, "learned", "inverse_dynamics"), maze_row(0, -40.0, "learned", "inverse_dynamics")]
+    lines = irl_report.pointmaze_section(rows, tmp_path)
+    assert lines[0].startswith(f"Final returns of the state-only policy, {current}: -40.0 (seed 0), -30.0 (seed 1)")
+    assert lines[1] == "With `terminal_value=learned`, `state_only_expert_term=sample`: -20.0 (seed 0)."
+    assert lines[2] == "With `terminal_value=zero`, `state_only_expert_term=sample`: -97.8 (seed 0), -14.8 (seed 1)."
     assert (tmp_path / "irl_pointmaze.png").is_file()
 
 

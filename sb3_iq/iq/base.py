@@ -33,7 +33,7 @@ from sb3_iq.common.model_files import IQ_DATA_KEYS, describe_model, read_model_d
 from sb3_iq.iq import losses, objective
 from sb3_iq.iq.buffers import ExpertDictReplayBuffer, ExpertReplayBuffer, make_expert_buffer
 from sb3_iq.iq.demos import ExpertDataLike, channel_first_like, select_expert_data, spaces_from, time_limit_of
-from sb3_iq.iq.inverse_dynamics import InverseDynamicsModel
+from sb3_iq.iq.inverse_dynamics import InverseDynamicsModel, reads_observation_space
 from sb3_iq.iq.options import (
     check_batch_size,
     check_gamma,
@@ -240,8 +240,9 @@ class IQLearn(OffPolicyAlgorithm):
         dynamics model ``p(a | s, s')`` finds most likely to take the demo's ``s`` to its ``s'``, the model (an MLP
         of the critic's hidden sizes on ``[s, s' - s]``, flat observations only) taking one gradient step on the
         batch's agent transitions before it labels the expert ones (BCO's labelling, Torabi et al. 2018;
-        :mod:`sb3_iq.iq.inverse_dynamics`); the objective is then the one with actions. Demos with actions have no
-        use for it, and anything but ``"sample"`` is then refused
+        :mod:`sb3_iq.iq.inverse_dynamics`); the objective is then the one with actions. ``"auto"`` (the default):
+        ``"inverse_dynamics"`` where the model reads the observations (flat ``Box`` or ``Discrete``), ``"sample"``
+        otherwise. Demos with actions have no use for it: anything but ``"auto"`` or ``"sample"`` is then refused
     :param offline_warmup_steps: online, gradient steps of the offline objective (expert transitions alone, value
         term ``"expert"``) taken when learning starts on a model that has not been trained yet, before the first env
         step, so that the agent's own transitions come from a policy that already imitates the demos rather than from a
@@ -327,7 +328,7 @@ class IQLearn(OffPolicyAlgorithm):
         absorbing_chi2_weight: float = 1.0,
         averaged_policy_tau: float | None = None,
         actor_bc_weight: float = 0.0,
-        state_only_expert_term: str = "sample",
+        state_only_expert_term: str = "auto",
         offline_warmup_steps: int = 0,
         weight_decay: float | None = None,
         observation_space: spaces.Space | None = None,
@@ -475,8 +476,18 @@ class IQLearn(OffPolicyAlgorithm):
         if self.expert_data is not None:
             self.set_expert_data(self.expert_data)
 
+    def _state_only_expert_term_in_use(self) -> str:
+        """The form of Eq. 16's expert term that state-only demos get, ``"auto"`` resolved."""
+        expert_term = getattr(self, "state_only_expert_term", "sample")  # absent from models saved before it
+        if expert_term != "auto":
+            return expert_term
+        return "inverse_dynamics" if reads_observation_space(self.observation_space) else "sample"
+
     def _setup_inverse_dynamics(self) -> None:
-        if getattr(self, "state_only_expert_term", "sample") != "inverse_dynamics":  # absent from models saved before it
+        # Asked for by name, the model comes with the policy; under "auto" only once demos without actions are given
+        # (or a model trained on them is loaded), so that models trained with actions carry no unused network.
+        asked = getattr(self, "state_only_expert_term", "sample") == "inverse_dynamics"  # absent from older models
+        if not (asked or self.state_only and self._state_only_expert_term_in_use() == "inverse_dynamics"):
             self.inverse_dynamics, self.inverse_dynamics_optimizer = None, None
             return
         net_arch = self.policy_kwargs.get("net_arch")
@@ -604,10 +615,10 @@ class IQLearn(OffPolicyAlgorithm):
                 "do not have: use actor_bc_weight=0"
             )
         expert_term = getattr(self, "state_only_expert_term", "sample")  # absent from models saved before it
-        if not state_only and expert_term != "sample":
+        if not state_only and expert_term not in ("auto", "sample"):
             raise ValueError(
-                f"state_only_expert_term={expert_term!r} takes the expert term over the policy's actions, for demos "
-                "without actions; these demos have actions ('acts'), which the expert term uses: leave it at 'sample'"
+                f"state_only_expert_term={expert_term!r} is a form of the expert term for demos without actions; these "
+                "demos have actions ('acts'), which the expert term uses: leave it at 'auto'"
             )
         if state_only and self.value_term == "expert":
             # -E_E[E_pi Q(s, .) - gamma V(s')] + E_E[V(s) - gamma V(s')] = E_E[V(s) - E_pi Q(s, .)]: the policy's
@@ -628,6 +639,8 @@ class IQLearn(OffPolicyAlgorithm):
             data, self.observation_space, self.action_space, device=self.device, initial_obs=selected.initial_obs
         )
         self.expert_data, self.expert_buffer, self.state_only = expert_data, expert_buffer, state_only
+        if state_only and self.inverse_dynamics is None and self._state_only_expert_term_in_use() == "inverse_dynamics":
+            self._setup_inverse_dynamics()
 
     def _excluded_save_params(self) -> list[str]:
         # The demonstrations are data, not model: they are not pickled into the zip.

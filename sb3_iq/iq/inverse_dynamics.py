@@ -19,10 +19,15 @@ from torch import nn
 from torch.nn import functional as F
 
 
+def reads_observation_space(observation_space: spaces.Space) -> bool:
+    """Whether the model reads these observations: flat ``Box`` (not images) or ``Discrete``."""
+    flat_box = isinstance(observation_space, spaces.Box) and not is_image_space(observation_space)
+    return flat_box or isinstance(observation_space, spaces.Discrete)
+
+
 def check_observation_space(observation_space: spaces.Space) -> None:
     """The model reads flat observations: ``Box`` (not images) or ``Discrete``; anything else is refused."""
-    flat_box = isinstance(observation_space, spaces.Box) and not is_image_space(observation_space)
-    if not (flat_box or isinstance(observation_space, spaces.Discrete)):
+    if not reads_observation_space(observation_space):
         raise ValueError(
             "state_only_expert_term='inverse_dynamics' learns p(a | s, s') with an MLP and needs flat Box or Discrete "
             f"observations, got {observation_space}"

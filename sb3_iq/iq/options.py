@@ -119,8 +119,10 @@ def check_options(model: IQLearn) -> None:
             "value_term='expert' already puts the demos' log-likelihood in the objective"
         )
     expert_term = model.state_only_expert_term
-    if expert_term not in ("sample", "expectation", "inverse_dynamics"):
-        raise ValueError(f"state_only_expert_term must be 'sample', 'expectation' or 'inverse_dynamics', got {expert_term!r}")
+    if expert_term not in ("auto", "sample", "expectation", "inverse_dynamics"):
+        raise ValueError(
+            f"state_only_expert_term must be 'auto', 'sample', 'expectation' or 'inverse_dynamics', got {expert_term!r}"
+        )
     if expert_term == "inverse_dynamics" and model.observation_space is not None:
         check_inverse_dynamics_observations(model.observation_space)
     if expert_term == "expectation" and not isinstance(model.action_space, spaces.Discrete):

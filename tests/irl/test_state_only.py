@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import types
 
 import gymnasium as gym
 import numpy as np
@@ -100,7 +101,7 @@ def test_the_exact_expert_term_trains_saves_and_differs_from_the_sampled_one(car
 
 def test_the_exact_expert_term_is_refused_where_it_has_no_use_or_no_closed_form(cartpole_demos, pendulum_demos):
     states = cartpole_demos.without_actions()
-    with pytest.raises(ValueError, match="must be 'sample', 'expectation' or 'inverse_dynamics', got 'exact'"):
+    with pytest.raises(ValueError, match="must be 'auto', 'sample', 'expectation' or 'inverse_dynamics', got 'exact'"):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=states, state_only_expert_term="exact")
     with pytest.raises(ValueError, match="with Box actions the expert term takes one action from the actor"):
         IQLearn("MlpPolicy", "Pendulum-v1", expert_data=pendulum_demos.without_actions(), state_only_expert_term="expectation")
@@ -190,3 +191,40 @@ def test_the_soft_q_update_takes_the_labelled_actions_in_the_expert_term(cartpol
     monkeypatch.setattr(model, "_critic_objective", recording_objective)
     model.train(1, batch_size=8)
     th.testing.assert_close(seen["q_sa"], seen["expected"])  # Q(s_E, label) and Q(s, a) of the agent's rows
+
+
+def test_auto_is_the_inverse_dynamics_labels_on_flat_observations(cartpole_demos, tmp_path):
+    # "auto" (the default) trains exactly as the labels asked for by name: same seed, same losses, same networks
+    states = cartpole_demos.without_actions()
+    models = {}
+    for expert_term in ("auto", "inverse_dynamics"):
+        models[expert_term] = tiny_state_only_model("CartPole-v1", states, expert_term)
+        models[expert_term].learn(60)
+    auto, named = models["auto"], models["inverse_dynamics"]
+    assert auto.logger.name_to_value["train/loss"] == named.logger.name_to_value["train/loss"]
+    for a, b in zip(auto.inverse_dynamics.parameters(), named.inverse_dynamics.parameters(), strict=True):
+        assert th.equal(a, b)
+    assert IQLearn("MlpPolicy", "CartPole-v1", expert_data=states).state_only_expert_term == "auto"
+    auto.save(tmp_path / "auto.zip")
+    loaded = IQLearn.load(tmp_path / "auto.zip")
+    assert loaded.state_only_expert_term == "auto" and loaded.inverse_dynamics is not None
+    for a, b in zip(auto.inverse_dynamics.parameters(), loaded.inverse_dynamics.parameters(), strict=True):
+        assert th.equal(a, b)
+
+
+def test_auto_builds_no_labeller_for_demos_with_actions_until_demos_without_them_come(cartpole_demos, tmp_path):
+    model = IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, policy_kwargs=TINY)
+    assert model.inverse_dynamics is None and not model.state_only
+    model.save(tmp_path / "with_actions.zip")
+    assert IQLearn.load(tmp_path / "with_actions.zip").inverse_dynamics is None
+    model.set_expert_data(cartpole_demos.without_actions())
+    assert model.state_only and model.inverse_dynamics is not None and not model._expert_term_over_policy()
+
+
+def test_auto_takes_the_policys_action_where_the_labeller_cannot_read_the_observations():
+    images = gym.spaces.Box(0, 255, (3, 32, 32), dtype=np.uint8)
+    for observation_space, expected in ((images, "sample"), (gym.spaces.Box(-1, 1, (4,)), "inverse_dynamics")):
+        model = types.SimpleNamespace(state_only_expert_term="auto", observation_space=observation_space)
+        assert IQLearn._state_only_expert_term_in_use(model) == expected
+    named = types.SimpleNamespace(state_only_expert_term="expectation", observation_space=images)
+    assert IQLearn._state_only_expert_term_in_use(named) == "expectation"
