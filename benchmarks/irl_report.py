@@ -284,11 +284,22 @@ def plot_ablation(ablation: list[dict[str, Any]], path: Path) -> bool:
 #: seeds is at most ``RULE_NOT_WORSE`` below the one-action form's, and in one cell at least ``RULE_LEAD`` above it.
 RULE_SEEDS = {("CartPole-v1", 1): 5, ("LunarLander-v3", 10): 3}
 RULE_NOT_WORSE, RULE_LEAD = 0.05, 0.10
-RULE_CANDIDATE = "state_only_expert_term=inverse_dynamics"
+RULE_CANDIDATE = "inverse_dynamics"
 
 
 def _demos(n: int) -> str:
     return f"{n} demo" if n == 1 else f"{n} demos"
+
+
+def expert_term_of(row: dict[str, Any]) -> str | None:
+    """The form of the state-only expert term a run trained with: as it recorded it, or as its label names it; None
+    for a run that differs from the defaults of its time in anything else."""
+    recorded = (row.get("resolved") or {}).get("state_only_expert_term")
+    if recorded is not None:
+        return recorded
+    if row["variant"].startswith("state_only_expert_term="):
+        return row["variant"].removeprefix("state_only_expert_term=")
+    return "sample" if row["variant"] == "default" else None  # run before the form was recorded, when it was the default
 
 
 def state_only_rule(tune_rows: list[dict[str, Any]]) -> str:
@@ -296,17 +307,17 @@ def state_only_rule(tune_rows: list[dict[str, Any]]) -> str:
     leads, missing = {}, []
     for (env_id, n_demos), n_seeds in RULE_SEEDS.items():
         means = {}
-        for variant in ("default", RULE_CANDIDATE):
-            cell = (env_id, n_demos, variant)
+        for form in ("sample", RULE_CANDIDATE):
             scores = {r["seed"]: r["normalised_final"] for r in tune_rows
-                      if (r["env_id"], r["n_demos"], r["variant"]) == cell and r["seed"] < n_seeds}  # fmt: skip
+                      if (r["env_id"], r["n_demos"]) == (env_id, n_demos) and expert_term_of(r) == form
+                      and r["seed"] < n_seeds}  # fmt: skip
             if len(scores) < n_seeds:
-                missing.append(f"{env_id} {_demos(n_demos)} `{variant}` seeds {sorted(set(range(n_seeds)) - set(scores))}")
+                missing.append(f"{env_id} {_demos(n_demos)} `{form}` seeds {sorted(set(range(n_seeds)) - set(scores))}")
             else:
-                means[variant] = float(np.mean(list(scores.values())))
+                means[form] = float(np.mean(list(scores.values())))
         if len(means) == 2:
             # to two decimals, as the tables show the scores
-            leads[f"{env_id}, {_demos(n_demos)}"] = round(means[RULE_CANDIDATE] - means["default"], 2)
+            leads[f"{env_id}, {_demos(n_demos)}"] = round(means[RULE_CANDIDATE] - means["sample"], 2)
     measured = "; ".join(f"{cell}: {lead:+.2f}" for cell, lead in leads.items()) or "no cell complete"
     # one complete cell too far behind decides it before the others have run
     behind = any(lead < -RULE_NOT_WORSE for lead in leads.values())

@@ -187,11 +187,12 @@ def test_the_rule_for_the_state_only_default_waits_for_its_seeds_and_decides_on_
         return [dict(env_id=env_id, n_demos=n_demos, variant=variant, seed=seed, normalised_final=score)
                 for seed, score in enumerate(scores)]  # fmt: skip
 
-    labels = irl_report.RULE_CANDIDATE
+    labels = "state_only_expert_term=inverse_dynamics"
     cartpole = rows("CartPole-v1", 1, "default", [0.8] * 5) + rows("CartPole-v1", 1, labels, [0.88] * 5)
     waiting = irl_report.state_only_rule(cartpole + rows("LunarLander-v3", 10, "default", [0.5]))
     assert "CartPole-v1, 1 demo: +0.08" in waiting
-    assert "Not decided yet" in waiting and "LunarLander-v3 10 demos `default` seeds [1, 2]" in waiting
+    assert "Not decided yet" in waiting and "LunarLander-v3 10 demos `sample` seeds [1, 2]" in waiting
+    assert "LunarLander-v3 10 demos `inverse_dynamics` seeds [0, 1, 2]" in waiting
     # a lead of 0.10 in one cell and no more than 0.05 behind in the other
     lunar = rows("LunarLander-v3", 10, "default", [0.5] * 3)
     assert "Met: `inverse_dynamics`" in irl_report.state_only_rule(
@@ -201,6 +202,14 @@ def test_the_rule_for_the_state_only_default_waits_for_its_seeds_and_decides_on_
     # more than 0.05 behind in one complete cell decides it before the other cell has run
     behind = rows("CartPole-v1", 1, "default", [0.8] * 5) + rows("CartPole-v1", 1, labels, [0.7] * 5)
     assert "Not met" in irl_report.state_only_rule(behind)
+    # rows relabelled when the default changed: the rule follows the form each run trained with, not its label
+    relabelled = rows("CartPole-v1", 1, "state_only_expert_term=sample", [0.8] * 5)
+    relabelled += [
+        r | {"resolved": {"state_only_expert_term": "inverse_dynamics"}} for r in rows("CartPole-v1", 1, "default", [0.7] * 5)
+    ]
+    assert "CartPole-v1, 1 demo: -0.10" in irl_report.state_only_rule(relabelled)
+    other = rows("CartPole-v1", 1, "policy-mean-expert-term", [0.1] * 5)  # any other setting is not a form compared
+    assert irl_report.state_only_rule(cartpole + other) == irl_report.state_only_rule(cartpole)
 
 
 def test_the_state_only_table_names_an_entry_of_the_yaml_and_keeps_it_apart_from_the_defaults():
