@@ -487,7 +487,7 @@ class IQLearn(OffPolicyAlgorithm):
         # Asked for by name, the model comes with the policy; under "auto" only once demos without actions are given
         # (or a model trained on them is loaded), so that models trained with actions carry no unused network.
         asked = getattr(self, "state_only_expert_term", "sample") == "inverse_dynamics"  # absent from older models
-        if not (asked or self.state_only and self._state_only_expert_term_in_use() == "inverse_dynamics"):
+        if not (asked or (self.state_only and self._state_only_expert_term_in_use() == "inverse_dynamics")):
             self.inverse_dynamics, self.inverse_dynamics_optimizer = None, None
             return
         net_arch = self.policy_kwargs.get("net_arch")
