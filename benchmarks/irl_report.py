@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_iq.envs.point_maze import PointMaze
 from sb3_iq.iq import IQLearnSAC
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "irl.md"
@@ -175,13 +176,20 @@ def pointmaze_section(rows: list[dict[str, Any]], images: Path) -> list[str]:
     if not every:
         return []
 
-    # The episode ends at the goal, so the value after a termination matters: the plot and the first line are the
-    # runs of the library's current default, the runs of any other setting follow.
+    # The episode ends at the goal, so the value after a termination matters, and the demos hold states alone, so the
+    # form of the expert term does: the plot and the first line are the runs of the library's current defaults, the
+    # runs of any other setting follow.
     def setting_of(r: dict[str, Any]) -> str:
-        return r.get("terminal_value", "zero")  # rows written before the setting was recorded ran with V = 0
+        # rows written before a setting was recorded ran with V = 0, and with one action drawn from the policy
+        terminal_value, expert_term = r.get("terminal_value", "zero"), r.get("state_only_expert_term", "sample")
+        return f"`terminal_value={terminal_value}`, `state_only_expert_term={expert_term}`"
 
-    current = IQLearnSAC.variant_defaults["online"]["terminal_value"]
-    runs = [r for r in every if setting_of(r) == current] or every
+    maze_defaults = IQLearnSAC("MlpPolicy", PointMaze(), _init_setup_model=False)
+    current = setting_of(dict(terminal_value=maze_defaults.terminal_value,
+                              state_only_expert_term=maze_defaults._state_only_expert_term_in_use()))  # fmt: skip
+    # until the current defaults have run, the plot and the first line are of the latest setting that did
+    shown = current if any(setting_of(r) == current for r in every) else setting_of(every[-1])
+    runs = [r for r in every if setting_of(r) == shown]
     others = [r for r in every if r not in runs]
     import matplotlib
 
@@ -205,11 +213,12 @@ def pointmaze_section(rows: list[dict[str, Any]], images: Path) -> list[str]:
         return ", ".join(f"{r['mean_return']:.1f} (seed {r['seed']})" for r in sorted(rs, key=lambda r: r["seed"]))
 
     setting = setting_of(runs[0])
-    lines = [f"Final returns of the state-only policy, `terminal_value={setting}`: {returns(runs)}; "
-             f"the scripted expert: {run['expert_return']:.1f}."]  # fmt: skip
+    lines = [] if shown == current else [f"No run with the current defaults ({current}) yet."]
+    lines.append(f"Final returns of the state-only policy, {setting}: {returns(runs)}; "
+                 f"the scripted expert: {run['expert_return']:.1f}.")  # fmt: skip
     for value in sorted({setting_of(r) for r in others}):
-        lines.append(f"With `terminal_value={value}`: {returns([r for r in others if setting_of(r) == value])}.")
-    return [*lines, "", f"![PointMaze state reward, terminal_value={setting}](images/irl_pointmaze.png)"]
+        lines.append(f"With {value}: {returns([r for r in others if setting_of(r) == value])}.")
+    return [*lines, "", f"![PointMaze state reward, {setting.replace('`', '')}](images/irl_pointmaze.png)"]
 
 
 def shifted_table(rows: list[dict[str, Any]]) -> list[str]:
@@ -275,11 +284,22 @@ def plot_ablation(ablation: list[dict[str, Any]], path: Path) -> bool:
 #: seeds is at most ``RULE_NOT_WORSE`` below the one-action form's, and in one cell at least ``RULE_LEAD`` above it.
 RULE_SEEDS = {("CartPole-v1", 1): 5, ("LunarLander-v3", 10): 3}
 RULE_NOT_WORSE, RULE_LEAD = 0.05, 0.10
-RULE_CANDIDATE = "state_only_expert_term=inverse_dynamics"
+RULE_CANDIDATE = "inverse_dynamics"
 
 
 def _demos(n: int) -> str:
     return f"{n} demo" if n == 1 else f"{n} demos"
+
+
+def expert_term_of(row: dict[str, Any]) -> str | None:
+    """The form of the state-only expert term a run trained with: as it recorded it, or as its label names it; None
+    for a run that differs from the defaults of its time in anything else."""
+    recorded = (row.get("resolved") or {}).get("state_only_expert_term")
+    if recorded is not None:
+        return recorded
+    if row["variant"].startswith("state_only_expert_term="):
+        return row["variant"].removeprefix("state_only_expert_term=")
+    return "sample" if row["variant"] == "default" else None  # run before the form was recorded, when it was the default
 
 
 def state_only_rule(tune_rows: list[dict[str, Any]]) -> str:
@@ -287,17 +307,17 @@ def state_only_rule(tune_rows: list[dict[str, Any]]) -> str:
     leads, missing = {}, []
     for (env_id, n_demos), n_seeds in RULE_SEEDS.items():
         means = {}
-        for variant in ("default", RULE_CANDIDATE):
-            cell = (env_id, n_demos, variant)
+        for form in ("sample", RULE_CANDIDATE):
             scores = {r["seed"]: r["normalised_final"] for r in tune_rows
-                      if (r["env_id"], r["n_demos"], r["variant"]) == cell and r["seed"] < n_seeds}  # fmt: skip
+                      if (r["env_id"], r["n_demos"]) == (env_id, n_demos) and expert_term_of(r) == form
+                      and r["seed"] < n_seeds}  # fmt: skip
             if len(scores) < n_seeds:
-                missing.append(f"{env_id} {_demos(n_demos)} `{variant}` seeds {sorted(set(range(n_seeds)) - set(scores))}")
+                missing.append(f"{env_id} {_demos(n_demos)} `{form}` seeds {sorted(set(range(n_seeds)) - set(scores))}")
             else:
-                means[variant] = float(np.mean(list(scores.values())))
+                means[form] = float(np.mean(list(scores.values())))
         if len(means) == 2:
             # to two decimals, as the tables show the scores
-            leads[f"{env_id}, {_demos(n_demos)}"] = round(means[RULE_CANDIDATE] - means["default"], 2)
+            leads[f"{env_id}, {_demos(n_demos)}"] = round(means[RULE_CANDIDATE] - means["sample"], 2)
     measured = "; ".join(f"{cell}: {lead:+.2f}" for cell, lead in leads.items()) or "no cell complete"
     # one complete cell too far behind decides it before the others have run
     behind = any(lead < -RULE_NOT_WORSE for lead in leads.values())
