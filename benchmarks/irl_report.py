@@ -324,7 +324,7 @@ def state_only_rule(tune_rows: list[dict[str, Any]]) -> str:
     if missing and not behind:
         verdict = "Not decided yet; to run: " + ", ".join(missing)
     elif not behind and any(lead >= RULE_LEAD for lead in leads.values()):
-        verdict = "Met: `inverse_dynamics` becomes the default"
+        verdict = "Met: `inverse_dynamics` replaces `sample` as the default (`auto` on flat observations)"
     else:
         verdict = "Not met, the default stays `sample`"
     return (f"The rule (inferred actions against the one-action form, mean normalised final; at most {RULE_NOT_WORSE:.2f} "
