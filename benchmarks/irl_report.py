@@ -292,14 +292,14 @@ def _demos(n: int) -> str:
 
 
 def expert_term_of(row: dict[str, Any]) -> str | None:
-    """The form of the state-only expert term a run trained with: as it recorded it, or as its label names it; None
-    for a run that differs from the defaults of its time in anything else."""
-    recorded = (row.get("resolved") or {}).get("state_only_expert_term")
-    if recorded is not None:
-        return recorded
-    if row["variant"].startswith("state_only_expert_term="):
-        return row["variant"].removeprefix("state_only_expert_term=")
-    return "sample" if row["variant"] == "default" else None  # run before the form was recorded, when it was the default
+    """The form of the state-only expert term of a run of the library defaults, or of the defaults with only that form
+    named; None for a run of any other setting."""
+    variant = row["variant"]
+    if variant != "default" and not (variant.startswith("state_only_expert_term=") and "," not in variant):
+        return None
+    # rows written before the form was recorded ran with the default of their time, or with the form their name gives
+    named = variant.removeprefix("state_only_expert_term=") if variant != "default" else "sample"
+    return (row.get("resolved") or {}).get("state_only_expert_term", named)
 
 
 def state_only_rule(tune_rows: list[dict[str, Any]]) -> str:

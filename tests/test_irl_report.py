@@ -210,6 +210,10 @@ def test_the_rule_for_the_state_only_default_waits_for_its_seeds_and_decides_on_
     assert "CartPole-v1, 1 demo: -0.10" in irl_report.state_only_rule(relabelled)
     other = rows("CartPole-v1", 1, "policy-mean-expert-term", [0.1] * 5)  # any other setting is not a form compared
     assert irl_report.state_only_rule(cartpole + other) == irl_report.state_only_rule(cartpole)
+    # nor is the one-action form with anything else changed, whatever it recorded
+    both = rows("CartPole-v1", 1, "state_only_expert_term=sample,target_clip=None", [0.1] * 5)
+    both = [r | {"resolved": {"state_only_expert_term": "sample"}} for r in both]
+    assert irl_report.state_only_rule(cartpole + both) == irl_report.state_only_rule(cartpole)
 
 
 def test_the_state_only_table_names_an_entry_of_the_yaml_and_keeps_it_apart_from_the_defaults():
