@@ -639,7 +639,7 @@ class IQLearn(OffPolicyAlgorithm):
             data, self.observation_space, self.action_space, device=self.device, initial_obs=selected.initial_obs
         )
         self.expert_data, self.expert_buffer, self.state_only = expert_data, expert_buffer, state_only
-        if state_only and self.inverse_dynamics is None and self._state_only_expert_term_in_use() == "inverse_dynamics":
+        if self.inverse_dynamics is None:  # "auto" builds its labeller once demos without actions come
             self._setup_inverse_dynamics()
 
     def _excluded_save_params(self) -> list[str]:
