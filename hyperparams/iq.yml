@@ -112,6 +112,10 @@ Pendulum-v1:
   ent_coef: 0.01
   tau: 0.005
   learning_starts: 1000
+  # Act (and collect) with a Polyak average of the actor over about its last 5000 updates: the evaluations swing from
+  # one to the next until the end. On the tuning demos (seeds 0-2) mean normalised final 0.931 against 0.913 without;
+  # 1e-3 let one seed collapse in its last updates (0.04). Results of both demo sets: docs/benchmarks.md.
+  averaged_policy_tau: !!float 2e-4
   policy_kwargs: "dict(net_arch=[256, 256])"
 
 # MuJoCo: one demonstration, 5e5 env steps. value_term "v0" (the demonstrations' initial states) for

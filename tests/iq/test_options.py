@@ -292,6 +292,26 @@ def test_the_averaged_policy_acts_and_trails_the_trained_one(discrete, cartpole_
     assert all(th.equal(a, b) for a, b in zip(trained.parameters(), average.parameters(), strict=True))
 
 
+@pytest.mark.parametrize("discrete", [True, False], ids=["soft_q", "sac"])
+def test_a_saved_model_acts_with_its_averaged_policy_once_loaded(discrete, cartpole_demos, pendulum_demos, tmp_path):
+    # RL Zoo's enjoy and evaluate_policy act with a loaded model: it must act with the average, not the trained network
+    demos = cartpole_demos if discrete else pendulum_demos
+    env_id = "CartPole-v1" if discrete else "Pendulum-v1"
+    model = IQLearn(
+        "MlpPolicy", env_id, expert_data=demos, online=False, averaged_policy_tau=0.1, batch_size=8, policy_kwargs=TINY, seed=0
+    )
+    model.learn(40)
+    model.save(tmp_path / "model")
+    loaded = IQLearn.load(tmp_path / "model")
+    assert loaded.averaged_policy_tau == 0.1
+    average = loaded.policy.q_net_average if discrete else loaded.policy.actor_average
+    saved = model.policy.q_net_average if discrete else model.policy.actor_average
+    assert average is not None and saved is not None
+    assert all(th.equal(a, b) for a, b in zip(saved.parameters(), average.parameters(), strict=True))
+    obs = np.asarray(demos.obs[:32])
+    np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+
+
 def test_option_values_are_checked(cartpole_demos):
     with pytest.raises(ValueError, match="terminal_value must be 'zero', 'learned', 'soft', 'bounds' or 'failure'"):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, terminal_value="one")
