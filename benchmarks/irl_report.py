@@ -15,6 +15,7 @@ import numpy as np
 
 from sb3_iq.envs.point_maze import PointMaze
 from sb3_iq.iq import IQLearnSAC
+from sb3_iq.iq.options import STATE_ONLY_EXPERT_TERMS
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "irl.md"
 GRID = Path(__file__).resolve().parent / "results" / "grid.jsonl"
@@ -295,10 +296,10 @@ def expert_term_of(row: dict[str, Any]) -> str | None:
     """The form of the state-only expert term of a run of the library defaults, or of the defaults with only that form
     named; None for a run of any other setting."""
     variant = row["variant"]
-    if variant != "default" and not (variant.startswith("state_only_expert_term=") and "," not in variant):
-        return None
     # rows written before the form was recorded ran with the default of their time, or with the form their name gives
     named = variant.removeprefix("state_only_expert_term=") if variant != "default" else "sample"
+    if named not in STATE_ONLY_EXPERT_TERMS:  # another setting, alone or beside the form ("...,target_clip=None")
+        return None
     return (row.get("resolved") or {}).get("state_only_expert_term", named)
 
 

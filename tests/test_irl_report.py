@@ -214,6 +214,9 @@ def test_the_rule_for_the_state_only_default_waits_for_its_seeds_and_decides_on_
     both = rows("CartPole-v1", 1, "state_only_expert_term=sample,target_clip=None", [0.1] * 5)
     both = [r | {"resolved": {"state_only_expert_term": "sample"}} for r in both]
     assert irl_report.state_only_rule(cartpole + both) == irl_report.state_only_rule(cartpole)
+    held_out = rows("CartPole-v1", 1, "state_only_expert_term=sample+holdout", [0.1] * 5)  # the grid's --holdout name
+    held_out = [r | {"resolved": {"state_only_expert_term": "sample"}} for r in held_out]
+    assert irl_report.state_only_rule(cartpole + held_out) == irl_report.state_only_rule(cartpole)
 
 
 def test_the_state_only_table_names_an_entry_of_the_yaml_and_keeps_it_apart_from_the_defaults():

@@ -23,6 +23,10 @@ if TYPE_CHECKING:
 GRADIENT_PENALTY_INPUTS: tuple[str, ...] = ("raw", "standardized")
 
 
+#: The values of ``state_only_expert_term``
+STATE_ONLY_EXPERT_TERMS = ("auto", "sample", "expectation", "inverse_dynamics")
+
+
 def check_options(model: IQLearn) -> None:
     """Raise ``ValueError`` naming the argument and its value for any option, or pair of options, out of range."""
     if model.divergence not in losses.DIVERGENCES:
@@ -119,7 +123,7 @@ def check_options(model: IQLearn) -> None:
             "value_term='expert' already puts the demos' log-likelihood in the objective"
         )
     expert_term = model.state_only_expert_term
-    if expert_term not in ("auto", "sample", "expectation", "inverse_dynamics"):
+    if expert_term not in STATE_ONLY_EXPERT_TERMS:
         raise ValueError(
             f"state_only_expert_term must be 'auto', 'sample', 'expectation' or 'inverse_dynamics', got {expert_term!r}"
         )
