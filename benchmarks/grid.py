@@ -4,7 +4,8 @@ Every run trains one method on one cell's demos and stores one JSON line in ``be
 final policy's return (deterministic, 50 episodes), an evaluation curve (10 episodes every 2k gradient steps offline;
 online every 2k env steps in runs of up to 50k steps, every 10k in longer runs), the best point of that curve
 (best-of-training, to set beside the paper's figures), their normalised scores ``(return - random) / (expert -
-random)`` (expert: the demo file's mean return; random: the uniform random policy's), timings, machine and versions.
+random)`` (expert: the demo file's mean return; random: the uniform random policy's), timings, machine, versions
+and the source of ``sb3_iq`` (its folder and git commit: a run from a second checkout may import another one's).
 Finished runs are skipped, so an interrupted ``run`` resumes where it stopped.
 
 Cells come in two splits. **Tune** cells use the demo files that settings were chosen on (the files shipped first);

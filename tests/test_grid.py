@@ -11,6 +11,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+import sb3_iq
+
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -42,6 +44,8 @@ def test_quick_grid_runs_every_method_resumes_and_reports(tmp_path):
         assert row["curve"][-1][0] == row["budget_run"]  # the final policy is a point of the curve
         assert row["best_return"] == max(value for _, value in row["curve"])
         assert "machine" in row and "versions" in row
+        # the code a row came from: the package folder the run imported, and its commit where it is a git checkout
+        assert row["source"]["path"] == str(Path(sb3_iq.__file__).resolve().parent), row["source"]
     # a second call finds everything done
     again = grid("run", "online-report", "--quick", "--seeds", "0", "--results", str(results))
     assert "0 runs to do" in again
