@@ -139,6 +139,8 @@ def train_gail(
 ) -> Any:
     """Train GAIL (imitation's, PPO generator) for ``total_timesteps`` env steps; return the generator.
 
+    Its discriminator's demo batches have ``batch_size`` transitions, or all the demos' transitions if there are fewer.
+
     ``callback(generator, env_steps)`` is called after every round (one PPO rollout and its discriminator updates).
     """
     from imitation.algorithms.adversarial.gail import GAIL
@@ -155,9 +157,12 @@ def train_gail(
     reward_net = BasicRewardNet(
         venv.observation_space, venv.action_space, hid_sizes=tuple(net_arch), normalize_input_layer=RunningNorm
     )
+    transitions = to_imitation_transitions(demos)
     trainer = GAIL(
-        demonstrations=to_imitation_transitions(demos),
-        demo_batch_size=batch_size,
+        demonstrations=transitions,
+        # imitation draws whole demo batches without replacement: a demo shorter than the batch (155 transitions of
+        # MountainCarContinuous against 256) is used whole in each discriminator batch
+        demo_batch_size=min(batch_size, len(transitions)),
         gen_replay_buffer_capacity=4 * n_steps,
         n_disc_updates_per_round=4,
         venv=venv,

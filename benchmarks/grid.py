@@ -45,7 +45,9 @@ import json
 import os
 import re
 import shutil
+import sys
 import time
+import traceback
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -690,20 +692,29 @@ def command_run(args: argparse.Namespace) -> None:
             ): (cell, method, seed)
             for cell, method, seed in todo
         }
+        failed = []
         for future in as_completed(futures):
             cell, method, seed = futures[future]
-            row = future.result()
+            name = f"{cell.env_id} {cell.split} {cell.n_demos} demos {method}/{variant} seed {seed}"
+            bar.update(1)
+            try:
+                row = future.result()
+            except Exception as error:  # one failed run must not discard the rows of the runs still queued behind it
+                failed.append(f"{name}: {type(error).__name__}: {error}")
+                tqdm.write(f"{name}: FAILED\n" + "".join(traceback.format_exception(error)), file=sys.stderr)
+                continue
             append_result(results, row)
             if args.checkpoints is not None:  # the row is written: the run's checkpoints are not needed any more
                 finish_run_folder(
                     run_folder(Path(args.checkpoints), cell, method, variant, seed, args.quick), args.keep_checkpoints
                 )
-            bar.update(1)
             tqdm.write(
-                f"{cell.env_id} {cell.split} {cell.n_demos} demos {method}/{variant} seed {seed}: "
-                f"final {row['final_return']:.1f} (normalised {row['normalised_final']:.2f}), "
+                f"{name}: final {row['final_return']:.1f} (normalised {row['normalised_final']:.2f}), "
                 f"best {row['best_return']:.1f}, {row['train_seconds']:.0f} s"
             )
+    if failed:
+        # the failed runs wrote no row (and keep their checkpoints): the same command runs them again
+        raise SystemExit(f"{len(failed)} of {len(todo)} runs failed, no row written for them:\n" + "\n".join(failed))
 
 
 def command_list(_: argparse.Namespace) -> None:

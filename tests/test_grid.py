@@ -241,3 +241,42 @@ def test_sqil_gets_its_own_terminal_value_and_none_of_iq_learn_s_options():
     assert with_own == {"gamma": 0.99, "terminal_value": "learned"}
     iq = grid_module.algorithm_kwargs("iq", {**settings, "sqil_terminal_value": "learned", "bc_weight_decay": 0.1}, False)
     assert iq == {**settings, "online": False}
+
+
+_run_one_of_the_grid = None
+
+
+def _run_one_failing_on_seed_1(cell, method, variant, overrides, seed, *args, **kwargs):
+    if seed == 1:
+        raise RuntimeError("this run fails")
+    return _run_one_of_the_grid(cell, method, variant, overrides, seed, *args, **kwargs)
+
+
+def test_a_failed_run_keeps_the_rows_of_the_others_and_the_suite_exits_naming_it(tmp_path, monkeypatch, capsys):
+    # Before, the first failed run ended the loop that writes rows while the pool still ran every queued run: their rows
+    # were lost. Now each finished run's row is written, the failure is told at once, and the suite exits non-zero.
+    global _run_one_of_the_grid
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import grid as grid_module
+
+    _run_one_of_the_grid = grid_module.run_one
+    monkeypatch.setattr(grid_module, "run_one", _run_one_failing_on_seed_1)  # the pool's workers are forked from here
+    results = tmp_path / "grid.jsonl"
+    argv = ["grid.py", "run", "offline-report", "--quick", "--env", "CartPole-v1", "--demos", "1", "--methods", "bc"]
+    monkeypatch.setattr(sys, "argv", [*argv, "--seeds", "1", "0", "--results", str(results)])
+    with pytest.raises(SystemExit, match="1 of 2 runs failed") as failure:
+        grid_module.main()
+    assert "CartPole-v1 report 1 demos bc/default seed 1: RuntimeError: this run fails" in str(failure.value)
+    assert "this run fails" in capsys.readouterr().err  # its traceback, told when it failed
+    (row,) = [json.loads(line) for line in results.read_text().splitlines()]
+    assert row["seed"] == 0 and row["method"] == "bc"
+
+
+def test_gail_runs_from_a_demo_shorter_than_its_discriminator_batch(tmp_path):
+    pytest.importorskip("imitation", reason="GAIL comes from the imitation library (pip install --no-deps imitation)")
+    results = tmp_path / "grid.jsonl"
+    # one MountainCarContinuous demo is 155 transitions, the batch 256: imitation refuses demo batches larger than its demos
+    grid("run", "unlisted-report", "--quick", "--env", "MountainCarContinuous-v0", "--demos", "1", "--methods", "gail",
+         "--seeds", "0", "--results", str(results))  # fmt: skip
+    (row,) = [json.loads(line) for line in results.read_text().splitlines()]
+    assert row["method"] == "gail" and row["demo_transitions"] < 256
