@@ -6,7 +6,8 @@ online every 2k env steps in runs of up to 50k steps, every 10k in longer runs),
 (best-of-training, to set beside the paper's figures), their normalised scores ``(return - random) / (expert -
 random)`` (expert: the demo file's mean return; random: the uniform random policy's), timings, machine, versions
 and the source of ``sb3_iq`` (its folder and git commit: a run from a second checkout may import another one's).
-Finished runs are skipped, so an interrupted ``run`` resumes where it stopped.
+Finished runs are skipped, so an interrupted ``run`` resumes where it stopped. A run that raises writes no row; its
+traceback is printed when it fails, the other runs go on, and ``run`` then exits non-zero naming every failed run.
 
 Cells come in two splits. **Tune** cells use the demo files that settings were chosen on (the files shipped first);
 **report** cells use demos of a second, independently trained expert that no setting was chosen on. Cells of envs
