@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import json
 import re
 import subprocess
@@ -14,6 +15,17 @@ import yaml
 import sb3_iq
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def benchmarks_on_path(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The benchmark scripts import as modules (``grid``, ``baselines``) for as long as the test runs."""
+    monkeypatch.syspath_prepend(str(REPO / "benchmarks"))
+
+
+@pytest.fixture
+def grid_module(benchmarks_on_path: None):
+    return importlib.import_module("grid")
 
 
 def grid(*args: str) -> str:
@@ -73,11 +85,8 @@ def test_every_benchmark_command_prints_its_help():
             assert result.returncode == 0, (script.name, command, result.stderr[-2000:])
 
 
-def test_every_suite_names_shipped_demos_and_settings_that_resolve():
+def test_every_suite_names_shipped_demos_and_settings_that_resolve(grid_module):
     # A cell whose demo file is missing or whose env has no YAML entry would only fail hours into a suite run.
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    import grid as grid_module
-
     for name, (cells, methods) in grid_module.SUITES.items():
         assert cells and methods, name
         for cell in cells:
@@ -89,11 +98,8 @@ def test_every_suite_names_shipped_demos_and_settings_that_resolve():
                 assert cell.config == "defaults" and grid_module.settings_of(cell, {}) == {}, (name, cell)
 
 
-def test_the_envs_the_library_defaults_are_checked_on_were_not_tuned_on():
+def test_the_envs_the_library_defaults_are_checked_on_were_not_tuned_on(grid_module):
     # A carry-over claim ("the defaults hold where nothing was tuned") is void if a default was chosen on that env.
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    import grid as grid_module
-
     tuned = {cell.env_id for cells, _ in grid_module.SUITES.values() for cell in cells if cell.split == "tune"}
     checked = {cell.env_id for cell in grid_module.UNLISTED}
     assert "InvertedPendulum-v5" in tuned
@@ -102,11 +108,8 @@ def test_the_envs_the_library_defaults_are_checked_on_were_not_tuned_on():
     assert not checked & listed, checked & listed
 
 
-def test_the_bc_baseline_takes_its_own_weight_decay_and_iq_learn_ignores_it():
+def test_the_bc_baseline_takes_its_own_weight_decay_and_iq_learn_ignores_it(grid_module):
     # The YAML's weight_decay is IQ-Learn's: the plain baseline must not pick it up, and BC's key must not reach IQLearn.
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    import grid as grid_module
-
     cell = next(cell for cell in grid_module.SUITES["offline-report"][0] if cell.env_id == "CartPole-v1")
     curve = grid_module.Curve(cell.env_id, 0, 1)
     settings = grid_module.settings_of(cell, {})
@@ -119,10 +122,7 @@ def test_the_bc_baseline_takes_its_own_weight_decay_and_iq_learn_ignores_it():
     assert iq.weight_decay == settings["weight_decay"]
 
 
-def test_state_only_cells_train_on_demos_without_actions():
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    import grid as grid_module
-
+def test_state_only_cells_train_on_demos_without_actions(grid_module):
     cells = grid_module.SUITES["state-only"][0]
     assert cells and all(cell.state_only and cell.split == "report" for cell in cells)
     # the same settings on the tuning experts' demos, where the state-only default is chosen
@@ -136,22 +136,18 @@ def test_state_only_cells_train_on_demos_without_actions():
     assert grid_module.load_demos(with_actions, 0).has_actions
 
 
-def test_zero_action_return_is_the_return_of_never_acting():
+def test_zero_action_return_is_the_return_of_never_acting(benchmarks_on_path):
     # MountainCarContinuous pays -0.1 * action^2 per step and 100 at the goal, which the car never reaches without
     # pushing: zero actions score exactly 0 over the 999-step time limit.
-    sys.path.insert(0, str(REPO / "benchmarks"))
     from baselines import zero_action_return
 
     assert zero_action_return("MountainCarContinuous-v0", 2, seed=0) == 0.0
     assert zero_action_return("Pendulum-v1", 2, seed=0) < 0.0
 
 
-def test_a_checkpointed_run_goes_on_from_its_checkpoint_with_its_curve(tmp_path, monkeypatch):
+def test_a_checkpointed_run_goes_on_from_its_checkpoint_with_its_curve(grid_module, tmp_path, monkeypatch):
     # An interrupted run is stood in for by the same run with a shorter budget: it leaves its checkpoint at step 100
     # (with the curve up to there); the run with the whole budget goes on from it instead of starting over.
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    import grid as grid_module
-
     cell = next(cell for cell in grid_module.SUITES["online-report"][0] if cell.env_id == "Pendulum-v1")
     folder = grid_module.run_folder(tmp_path, cell, "iq", "default", 0, True)
     monkeypatch.setattr(grid_module, "budget_of", lambda cell, quick: 150)
@@ -168,9 +164,7 @@ def test_a_checkpointed_run_goes_on_from_its_checkpoint_with_its_curve(tmp_path,
         grid_module.run_one(cell, "iq", "default", {}, 0, True, holdout=True, checkpoints=str(tmp_path))
 
 
-def test_a_run_resumed_twice_goes_on_in_envs_of_different_seeds(tmp_path, monkeypatch):
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    import grid as grid_module
+def test_a_run_resumed_twice_goes_on_in_envs_of_different_seeds(grid_module, tmp_path, monkeypatch):
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     seeds: list[int | None] = []
@@ -231,10 +225,7 @@ def test_num_threads_below_one_is_refused():
     assert result.returncode == 2 and "--num-threads must be at least 1, got 0" in result.stderr
 
 
-def test_sqil_gets_its_own_terminal_value_and_none_of_iq_learn_s_options():
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    import grid as grid_module
-
+def test_sqil_gets_its_own_terminal_value_and_none_of_iq_learn_s_options(grid_module):
     settings = {"terminal_value": "learned", "weight_decay": 1e-4, "actor_bc_weight": 0.4, "gamma": 0.99}
     assert grid_module.algorithm_kwargs("sqil", settings, True) == {"gamma": 0.99}  # a YAML entry's are IQ-Learn's
     with_own = grid_module.algorithm_kwargs("sqil", {**settings, "sqil_terminal_value": "learned"}, True)
@@ -252,13 +243,10 @@ def _run_one_failing_on_seed_1(cell, method, variant, overrides, seed, *args, **
     return _run_one_of_the_grid(cell, method, variant, overrides, seed, *args, **kwargs)
 
 
-def test_a_failed_run_keeps_the_rows_of_the_others_and_the_suite_exits_naming_it(tmp_path, monkeypatch, capsys):
+def test_a_failed_run_keeps_the_rows_of_the_others_and_the_suite_exits_naming_it(grid_module, tmp_path, monkeypatch, capsys):
     # Before, the first failed run ended the loop that writes rows while the pool still ran every queued run: their rows
     # were lost. Now each finished run's row is written, the failure is told at once, and the suite exits non-zero.
     global _run_one_of_the_grid
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    import grid as grid_module
-
     _run_one_of_the_grid = grid_module.run_one
     monkeypatch.setattr(grid_module, "run_one", _run_one_failing_on_seed_1)  # the pool's workers are forked from here
     results = tmp_path / "grid.jsonl"
