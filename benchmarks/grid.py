@@ -237,6 +237,12 @@ PAPER: dict[tuple[str, int, bool], tuple[float | None, float | None]] = {
     ("Hopper-v5", 1, True): (3546, None), ("HalfCheetah-v5", 1, True): (5077, None), ("Walker2d-v5", 1, True): (5134, None),
 }  # fmt: skip
 
+#: Table 8 (Appendix D.4): online imitation from the demos' states alone, by (env, demos); IQ-Learn only.
+PAPER_STATE_ONLY: dict[tuple[str, int], float] = {
+    ("CartPole-v1", 1): 452, ("CartPole-v1", 10): 485, ("LunarLander-v3", 1): 20, ("LunarLander-v3", 10): 220,
+    ("Hopper-v5", 1): 2507, ("Hopper-v5", 10): 3465,
+}  # fmt: skip
+
 
 def seeds_of(cell: Cell) -> list[int]:
     """>= 10 seeds offline (5 for 10 demos), 5 for Pendulum, 3 for the long online cells."""

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from grid import PAPER, read_results
+from grid import PAPER, PAPER_STATE_ONLY, read_results
 
 METHOD_ORDER = ("iq", "sqil", "bc", "gail")
 METHOD_NAMES = {"iq": "IQ-Learn", "sqil": "SQIL", "bc": "BC", "gail": "GAIL"}
@@ -92,7 +92,11 @@ def describe(key: tuple[Any, ...]) -> str:
     return f"{env} | {n_demos} {'demo' if n_demos == 1 else 'demos'}, {stride} | {mode}, {settings} | `{demos}`"
 
 
-def paper_figure(env: str, n_demos: int, online: bool, method: str) -> str:
+def paper_figure(env: str, n_demos: int, online: bool, method: str, state_only: bool = False) -> str:
+    """The paper's figure for a cell: Table 8 for imitation from states alone (the paper has no baselines there)."""
+    if state_only:
+        value = PAPER_STATE_ONLY.get((env, n_demos)) if online and method == "iq" else None
+        return "" if value is None else f"{value:g}"
     figures = PAPER.get((env, n_demos, online))
     if figures is None:
         return ""
@@ -139,7 +143,7 @@ def table(groups: dict, keys: list, variants: set[str] | None, with_variant: boo
             lines.append(
                 f"| {cells} {s['final']:.1f} +- {s['final_std']:.1f} | {s['best']:.1f} "
                 f"| {s['nfinal']:.2f} +- {s['nfinal_std']:.2f} | {s['nbest']:.2f} | {s['ratio']:.2f} | {s['seeds']} "
-                f"| {paper_figure(key[0], key[3], key[5], method)} |"
+                f"| {paper_figure(key[0], key[3], key[5], method, key[9])} |"
                 + ((f" {s['nselected']:.2f} |" if s["nselected"] is not None else " - |") if with_variant else "")
             )
     return lines

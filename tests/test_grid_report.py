@@ -42,3 +42,17 @@ def test_of_several_generations_of_earlier_defaults_the_summary_shows_the_latest
     lines = grid_report.table(groups, list(groups), {"default"})
     assert any("| IQ-Learn (earlier defaults: policy-mean-expert-term) | 0.6 +- 0.0 |" in line for line in lines)
     assert not any("0.3 +- 0.0" in line for line in lines)
+
+
+def test_the_paper_column_of_a_state_only_cell_is_table_8_and_not_the_figure_with_the_actions():
+    hopper = dict(env_id="Hopper-v5", demos="Hopper-v5_sac-s1", n_demos=1, budget=300_000, config="iq.yml")
+    with_actions = dict(row("iq", "default", 0.9), **hopper)
+    states_only = dict(row("iq", "default", 0.8), **hopper, state_only=True)
+    groups = grid_report.grouped([with_actions, states_only, dict(row("bc", "default", 0.1), **hopper)])
+    lines = grid_report.table(groups, list(groups), {"default"})
+    [iq_with_actions] = [line for line in lines if "| IQ-Learn | 0.9 +- 0.0 |" in line]
+    [iq_states_only] = [line for line in lines if "| IQ-Learn | 0.8 +- 0.0 |" in line]
+    [bc] = [line for line in lines if "| BC | 0.1 +- 0.0 |" in line]
+    assert "states only" in iq_states_only and iq_states_only.endswith("| 2507 |")
+    assert iq_with_actions.endswith("| 3546 |")
+    assert bc.endswith("|  |")  # the paper has no cloning figure for this cell
