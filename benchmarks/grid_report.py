@@ -96,11 +96,9 @@ def paper_figure(env: str, n_demos: int, online: bool, method: str, state_only: 
     """The paper's figure for a cell: Table 8 for imitation from states alone (the paper has no baselines there)."""
     if state_only:
         value = PAPER_STATE_ONLY.get((env, n_demos)) if online and method == "iq" else None
-        return "" if value is None else f"{value:g}"
-    figures = PAPER.get((env, n_demos, online))
-    if figures is None:
-        return ""
-    value = figures[0] if method == "iq" else figures[1] if method == "bc" else None
+    else:
+        iq, bc = PAPER.get((env, n_demos, online), (None, None))
+        value = iq if method == "iq" else bc if method == "bc" else None
     return "" if value is None else f"{value:g}"
 
 
