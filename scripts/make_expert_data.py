@@ -100,6 +100,9 @@ EXPERTS: dict[str, ExpertSpec] = {
     "Walker2d-v5_sac-s1": ExpertSpec(
         **{**MUJOCO, "seed": 1, "env_id": "Walker2d-v5", "run_name": "Walker2d-v5_sac-s1", "n_timesteps": 500_000}  # type: ignore[arg-type]
     ),
+    "Ant-v5_sac-s1": ExpertSpec(
+        **{**MUJOCO, "seed": 1, "env_id": "Ant-v5", "run_name": "Ant-v5_sac-s1"}  # type: ignore[arg-type]
+    ),
     # Continuous-control envs that hyperparams/iq.yml does not list: the library defaults are checked on them.
     "InvertedDoublePendulum-v5": ExpertSpec(**{**MUJOCO, "save_freq": 25_000}),  # type: ignore[arg-type]
     # PPO (rl_zoo3 ppo.yml: 1M steps over 16 envs) rather than SAC (5e5 steps with 400 x 300 networks): a fraction of
