@@ -124,6 +124,10 @@ def loop(seeds: list[int]) -> None:
 # ------------------------------------------------------------------ tabular IQ-Learn against MaxEnt IRL
 
 
+#: The grid world rows' timing: both solvers timed after an untimed first call (earlier rows timed the first call too)
+WARM_TIMING = "after a warm-up call"
+
+
 def gridworld(seeds: list[int]) -> None:
     grid = GridWorld(size=6, slip=0.1)
     P, R, p0 = grid.transition_model()
@@ -133,8 +137,12 @@ def gridworld(seeds: list[int]) -> None:
     cell_reward = grid.rewards.reshape(-1)  # the reward of being in each cell (what entering it earns)
     expected_reward = (expert_policy * R).sum(axis=1)  # the expert's expected reward in each state
     # The expert's exact occupancy (the limit of infinitely many demos), then 20 sampled demos per seed
+    # One untimed call of each solver first: the first torch call in a process pays its start-up (about 4 s here),
+    # which would otherwise count against whichever solver is timed first.
+    iq_learn(mdp, occupancy(mdp, expert_policy), iterations=10)
+    maxent_irl(mdp, occupancy(mdp, expert_policy), iterations=1, tol=np.inf)
     for seed in [-1, *seeds]:
-        if done("gridworld", seed=seed, iq_state_reward="own policy"):
+        if done("gridworld", seed=seed, iq_state_reward="own policy", timing=WARM_TIMING):
             continue
         if seed == -1:
             rho_e = occupancy(mdp, expert_policy)
@@ -174,6 +182,7 @@ def gridworld(seeds: list[int]) -> None:
             maxent_correlation_expected=corr(maxent_reward, expected_reward),
             iq_maxent_correlation=corr(iq_state, maxent_reward),
             iq_seconds=round(iq_seconds, 3), maxent_seconds=round(maxent_seconds, 3), iq_state_reward="own policy",
+            timing=WARM_TIMING,
             maxent_occupancy_gap=maxent_gap,
             rewards=dict(true=cell_reward.tolist(), iq=iq_state.tolist(), maxent=maxent_reward.tolist()),
         ))  # fmt: skip

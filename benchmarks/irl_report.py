@@ -49,8 +49,10 @@ def loop_table(rows: list[dict[str, Any]]) -> list[str]:
 
 
 def gridworld_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
-    # rows of the current form only: earlier ones averaged IQ-Learn's r(s, a) over the true expert's policy
+    # rows of the current form only: earlier ones averaged IQ-Learn's r(s, a) over the true expert's policy, or timed
+    # each process's first torch call (its start-up) as IQ-Learn's
     runs = [r for r in rows if r["experiment"] == "gridworld" and r.get("iq_state_reward") == "own policy"]
+    runs = [r for r in runs if r.get("timing") == "after a warm-up call"] or runs
     if not runs:
         return []
     lines = ["| demos | method | correlation with the cells' rewards | with the expert's expected reward | seconds | seeds |",
@@ -247,6 +249,27 @@ def setting_name(rows: list[dict[str, Any]]) -> str:
     return f"defaults (gamma {resolved.get('gamma', 0.99):g}{temperature}, {resolved.get('divergence', 'chi2')})"
 
 
+def same_seed_subsets(ablation: list[dict[str, Any]], rows: list[dict[str, Any]]) -> list[tuple[set[int], str]]:
+    """The seed sets a setting's rows are shown over: all of them, and for the defaults also each smaller set of seeds
+    that another setting of the cell ran, so that every setting has the defaults on its own seeds beside it."""
+    seeds = {r["seed"] for r in rows}
+    subsets: list[tuple[set[int], str]] = [(seeds, "")]
+    if rows[0]["variant"] != "default":
+        return subsets
+    cell = (rows[0]["env_id"], rows[0]["n_demos"], rows[0]["split"])
+    others = {
+        frozenset(r["seed"] for r in ablation if (r["env_id"], r["n_demos"], r["split"], r["variant"]) == (*cell, variant))
+        for variant in {r["variant"] for r in ablation if (r["env_id"], r["n_demos"], r["split"]) == cell} - {"default"}
+    }
+    for other in sorted(others, key=lambda o: (len(o), sorted(o))):
+        if other < seeds:
+            listed = sorted(other)
+            contiguous = listed == list(range(listed[0], listed[-1] + 1)) and len(listed) > 2
+            named = f"{listed[0]}-{listed[-1]}" if contiguous else ", ".join(map(str, listed))
+            subsets.append((set(other), f", seeds {named}"))
+    return subsets
+
+
 def plot_ablation(ablation: list[dict[str, Any]], path: Path) -> bool:
     """Mean evaluation curve of each ablated setting beside the defaults' (Fig. 15), one panel per cell."""
     cells = sorted({(r["env_id"], r["n_demos"], r["split"]) for r in ablation})
@@ -414,9 +437,11 @@ def grid_tables(grid_rows: list[dict[str, Any]], images: Path | None = None) -> 
         lines = ["| env | demos | setting | final return | best-of-training | seeds |", "|---|---|---|---|---|---|"]
         for key in sorted({(r["env_id"], r["n_demos"], r["split"], r["variant"]) for r in ablation}):
             rs = [r for r in ablation if (r["env_id"], r["n_demos"], r["split"], r["variant"]) == key]
-            final = _mean_std([r["final_return"] for r in rs])
-            lines.append(f"| {key[0]} ({key[2]} demos) | {key[1]} | {setting_name(rs)} | {final} | "
-                         f"{np.mean([r['best_return'] for r in rs]):.1f} | {len(rs)} |")  # fmt: skip
+            for seeds, label in same_seed_subsets(ablation, rs):
+                chosen = [r for r in rs if r["seed"] in seeds]
+                final = _mean_std([r["final_return"] for r in chosen])
+                lines.append(f"| {key[0]} ({key[2]} demos) | {key[1]} | {setting_name(rs)}{label} | {final} | "
+                             f"{np.mean([r['best_return'] for r in chosen]):.1f} | {len(chosen)} |")  # fmt: skip
         if images is not None and plot_ablation(ablation, images / "irl_ablation.png"):
             lines += ["", "![Ablations: mean evaluation curves](images/irl_ablation.png)"]
         out["ablation"] = lines

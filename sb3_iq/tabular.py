@@ -6,7 +6,10 @@ exact (expectations over the model, no sampling):
 - :func:`soft_value_iteration`: the soft-optimal Q, V and policy of a reward (the *backward pass*);
 - :func:`occupancy`: the discounted state-action occupancy of a policy (the *forward pass*);
 - :func:`iq_learn`: IQ-Learn's objective (Eq. 9) maximised over the Q table by gradient ascent, the reward read off as
-  ``r = Q - gamma P V`` (Eq. 11): one Q table, no inner RL loop;
+  ``r = Q - gamma P V`` (Eq. 11): one Q table, no inner RL loop. The appendix describes its tabular IQ-Learn in words
+  only (a modification of value iteration that skips the backward pass and optimises the reward directly); this is
+  that idea written from Eq. 9. At the optimum the policy's occupancy is ``rho_E(s, a) phi'(r(s, a))``, so with chi^2
+  ``r = 2 alpha_chi (1 - rho_pi / rho_E)`` wherever the expert goes;
 - :func:`maxent_irl`: Ziebart et al. (2008) with state features: the reward's weights climb the gap between the
   expert's and the policy's feature expectations, each step solving the soft-optimal policy of the current reward and
   its occupancy.

@@ -106,6 +106,23 @@ def test_ablation_labels_name_what_the_defaults_resolved_to():
     assert irl_report.setting_name([dict(variant="gamma=0.99", resolved=resolved)]) == "gamma=0.99"
 
 
+def test_the_ablation_table_sets_the_defaults_on_each_settings_own_seeds_beside_it():
+    def row(variant: str, seed: int, final: float) -> dict:
+        return dict(env_id="LunarLander-v3", n_demos=1, split="report", online=False, method="iq", variant=variant,
+                    seed=seed, final_return=final, best_return=final, resolved=dict(gamma=0.0))  # fmt: skip
+
+    # the defaults did well on seeds 5-9, which the divergence was not run on
+    rows = [row("default", seed, -100.0 if seed < 5 else 200.0) for seed in range(10)]
+    rows += [row("divergence=js", seed, -90.0) for seed in range(5)]
+    lines = irl_report.grid_tables(rows)["ablation"]
+    defaults = [line for line in lines if "defaults (gamma 0, chi2)" in line]
+    assert len(defaults) == 2
+    assert "| 50.0 +- 150.0 |" in defaults[0] and defaults[0].endswith("| 10 |")
+    assert "defaults (gamma 0, chi2), seeds 0-4 |" in defaults[1] and "| -100.0 +- 0.0 |" in defaults[1]
+    assert defaults[1].endswith("| 5 |")
+    assert sum("divergence=js" in line for line in lines) == 1
+
+
 def test_the_maze_section_shows_the_current_default_first_and_keeps_other_settings_apart(tmp_path):
     def maze_row(seed: int, mean_return: float, terminal_value: str | None, expert_term: str | None = None) -> dict:
         row = dict(experiment="pointmaze", seed=seed, mean_return=mean_return, expert_return=-13.7,

@@ -46,6 +46,34 @@ def test_tabular_iq_learn_imitates_the_expert_on_the_hand_solved_mdp():
     np.testing.assert_allclose(Q_again, Q, atol=1e-6)
 
 
+def test_tabular_iq_learn_by_hand_on_one_state():
+    """One state, two actions: the optimum of Eq. 9 with chi^2, solved by hand.
+
+    With a single state the policy's occupancy is the policy itself, and the stationarity of
+    J(Q) = sum_a rho_a phi(Q_a - gamma V) - (1 - gamma) V reads rho_a phi'(r_a) = pi_a with phi'(x) = 1 - x / (2 alpha_chi),
+    so r_a = 2 alpha_chi (1 - pi_a / rho_a). Eq. 11 and the soft policy give r_a = (1 - gamma) V + alpha log pi_a.
+    Subtracting the two actions' equations leaves one equation in p = pi_0:
+    alpha log(p / (1 - p)) = 2 alpha_chi ((1 - p) / rho_1 - p / rho_0).
+    """
+    gamma, alpha, alpha_chi, rho = 0.5, 1.0, 0.5, np.array([0.75, 0.25])
+    mdp = TabularMDP(np.ones((1, 2, 1)), np.array([1.0]), gamma)
+
+    def gap(p: float) -> float:
+        return alpha * np.log(p / (1 - p)) - 2 * alpha_chi * ((1 - p) / rho[1] - p / rho[0])
+
+    low, high = 0.5, 0.75  # gap(0.5) < 0 < gap(0.75): bisect by hand
+    for _ in range(60):
+        low, high = (low, (low + high) / 2) if gap((low + high) / 2) > 0 else ((low + high) / 2, high)
+    p = (low + high) / 2
+    assert 0.64 < p < 0.642  # softer than the expert's 0.75: the chi^2 regulariser pulls towards the uniform policy
+    pi = np.array([p, 1 - p])
+    reward = 2 * alpha_chi * (1 - pi / rho)
+    V = (reward[0] - alpha * np.log(p)) / (1 - gamma)
+    Q, recovered = iq_learn(mdp, rho[None, :], alpha=alpha, alpha_chi=alpha_chi, learning_rate=0.05, iterations=4000)
+    np.testing.assert_allclose(Q[0], V + alpha * np.log(pi), atol=1e-4)
+    np.testing.assert_allclose(recovered[0], reward, atol=1e-4)
+
+
 def test_maxent_irl_recovers_a_known_reward_on_a_tiny_grid():
     rewards = np.zeros((3, 3))
     rewards[2, 2] = 1.0
