@@ -7,6 +7,7 @@ Made from ``benchmarks/results/irl.jsonl`` and ``benchmarks/results/grid.jsonl``
 from __future__ import annotations
 
 import json
+import textwrap
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -160,18 +161,46 @@ def correlation_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(by_env), figsize=(4 * len(by_env), 3.4), squeeze=False)
-    for ax, (env, rs) in zip(axes[0], sorted(by_env.items()), strict=True):
-        rs = sorted(rs, key=lambda r: (_reward_setting(r) != "default", r["seed"]))  # the first default seed
+    columns = min(3, len(by_env))
+    rows_of_panels = -(-len(by_env) // columns)
+    fig, axes = plt.subplots(rows_of_panels, columns, figsize=(4.6 * columns, 3.9 * rows_of_panels), squeeze=False)
+    for ax, (env, rs) in zip(axes.flat, sorted(by_env.items()), strict=False):  # spare panels stay empty
+        # the first seed of the env's first row in the table
+        first = min(
+            rs, key=lambda r: (not _reward_setting(r).startswith("default"), _reward_setting(r), r.get("policy_source", ""))
+        )
+        rs = sorted(
+            (
+                r
+                for r in rs
+                if (_reward_setting(r), r.get("policy_source", "")) == (_reward_setting(first), first.get("policy_source", ""))
+            ),
+            key=lambda r: r["seed"],
+        )
         sums = rs[0]["sums"]
-        ax.scatter(sums["true"], sums["recovered"], s=10)
-        ax.set_title(f"{env} ({_reward_setting(rs[0])}), seed {rs[0]['seed']}: r = {rs[0]['pearson']:.2f}", fontsize=9)
+        ax.scatter(sums["true"], sums["recovered"], s=10, label=f"r(s, a, s'): r = {rs[0]['pearson']:.2f}")
+        if "recovered_states" in sums:  # the same episodes scored by the reward of states alone, on a second axis
+            twin = ax.twinx()
+            twin.scatter(sums["true"], sums["recovered_states"], s=10, marker="x", color="tab:orange",
+                         label=f"r(s, s'): r = {rs[0]['pearson_states']:.2f}")  # fmt: skip
+            twin.set_ylabel("recovered return, r(s, s')")
+            handles = ax.get_legend_handles_labels()[0] + twin.get_legend_handles_labels()[0]
+            ax.legend(handles=handles, fontsize=7, loc="best")
+        else:
+            ax.legend(fontsize=7, loc="best")
+        ax.set_title(textwrap.fill(f"{env} ({_reward_setting(rs[0])}), seed {rs[0]['seed']}", 48), fontsize=8)
         ax.set_xlabel("true return")
         ax.set_ylabel("recovered return")
+    for ax in list(axes.flat)[len(by_env) :]:
+        ax.axis("off")
     fig.tight_layout()
     fig.savefig(images / "irl_correlation.png", dpi=110)
     plt.close(fig)
-    return [*lines, "", "![Recovered against true returns](images/irl_correlation.png)"]
+    caption = (
+        "Each panel is the first seed of the env's first model in the table: each point an episode, its true return"
+        " against its recovered return, dots with r(s, a, s') (left axis), crosses with r(s, s') (right axis)."
+    )
+    return [*lines, "", "![Recovered against true returns](images/irl_correlation.png)", "", caption]
 
 
 def pointmaze_section(rows: list[dict[str, Any]], images: Path) -> list[str]:
