@@ -39,6 +39,7 @@ import numpy as np
 import torch as th
 from baselines import BC
 from grid import append_result, parse_overrides
+from irl_report import WARM_TIMING
 from provenance import provenance
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.callbacks import CheckpointCallback
@@ -122,10 +123,6 @@ def loop(seeds: list[int]) -> None:
 
 
 # ------------------------------------------------------------------ tabular IQ-Learn against MaxEnt IRL
-
-
-#: The grid world rows' timing: both solvers timed after an untimed first call (earlier rows timed the first call too)
-WARM_TIMING = "after a warm-up call"
 
 
 def gridworld(seeds: list[int]) -> None:

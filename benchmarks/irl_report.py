@@ -49,11 +49,16 @@ def loop_table(rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+#: The grid world rows' timing: both solvers timed after an untimed first call (earlier rows timed the first call too,
+#: which carried the process's torch start-up)
+WARM_TIMING = "after a warm-up call"
+
+
 def gridworld_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
     # rows of the current form only: earlier ones averaged IQ-Learn's r(s, a) over the true expert's policy, or timed
     # each process's first torch call (its start-up) as IQ-Learn's
     runs = [r for r in rows if r["experiment"] == "gridworld" and r.get("iq_state_reward") == "own policy"]
-    runs = [r for r in runs if r.get("timing") == "after a warm-up call"] or runs
+    runs = [r for r in runs if r.get("timing") == WARM_TIMING] or runs
     if not runs:
         return []
     lines = ["| demos | method | correlation with the cells' rewards | with the expert's expected reward | seconds | seeds |",
@@ -130,6 +135,16 @@ def policies_of(row: dict[str, Any]) -> str:
     return f" ({row['policy_source']})" if row.get("policy_source") else ""
 
 
+def _model_and_policies(row: dict[str, Any]) -> tuple[str, str]:
+    """A correlation row's line in the table: the model's setting and the spread of policies it scored."""
+    return _reward_setting(row), row.get("policy_source", "")
+
+
+def _table_order(line: tuple[str, str]) -> tuple[bool, tuple[str, str]]:
+    """The defaults' lines first, then the others by name."""
+    return not line[0].startswith("default"), line
+
+
 def correlation_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
     runs = [r for r in rows if r["experiment"] == "correlation"]
     if not runs:
@@ -145,9 +160,8 @@ def correlation_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
         by_env[r["env"]].append(r)
     for env, env_rows in sorted(by_env.items()):
         # one line per model setting and spread of policies (the same model over other policies is another row)
-        groups = {(_reward_setting(r), r.get("policy_source", "")) for r in env_rows}
-        for setting, source in sorted(groups, key=lambda group: (not group[0].startswith("default"), group)):
-            rs = [r for r in env_rows if _reward_setting(r) == setting and r.get("policy_source", "") == source]
+        for setting, source in sorted({_model_and_policies(r) for r in env_rows}, key=_table_order):
+            rs = [r for r in env_rows if _model_and_policies(r) == (setting, source)]
             per_seed = ", ".join(f"{r['pearson']:.2f}" for r in sorted(rs, key=lambda r: r["seed"]))
             mean = np.mean([r["pearson"] for r in rs])
             # rows recorded before r(s, s') was measured have no such column
@@ -165,18 +179,8 @@ def correlation_table(rows: list[dict[str, Any]], images: Path) -> list[str]:
     rows_of_panels = -(-len(by_env) // columns)
     fig, axes = plt.subplots(rows_of_panels, columns, figsize=(4.6 * columns, 3.9 * rows_of_panels), squeeze=False)
     for ax, (env, rs) in zip(axes.flat, sorted(by_env.items()), strict=False):  # spare panels stay empty
-        # the first seed of the env's first row in the table
-        first = min(
-            rs, key=lambda r: (not _reward_setting(r).startswith("default"), _reward_setting(r), r.get("policy_source", ""))
-        )
-        rs = sorted(
-            (
-                r
-                for r in rs
-                if (_reward_setting(r), r.get("policy_source", "")) == (_reward_setting(first), first.get("policy_source", ""))
-            ),
-            key=lambda r: r["seed"],
-        )
+        first_row = min({_model_and_policies(r) for r in rs}, key=_table_order)  # the env's first row in the table
+        rs = sorted((r for r in rs if _model_and_policies(r) == first_row), key=lambda r: r["seed"])
         sums = rs[0]["sums"]
         ax.scatter(sums["true"], sums["recovered"], s=10, label=f"r(s, a, s'): r = {rs[0]['pearson']:.2f}")
         if "recovered_states" in sums:  # the same episodes scored by the reward of states alone, on a second axis
