@@ -157,8 +157,9 @@ HalfCheetah-v5:
 
 Ant-v5:
   <<: *mujoco
-  # Not shipped: no Ant-v5 expert has been trained here yet (CPU only). Record one with
-  # python -m sb3_iq.zoo record-expert ... and pass -params expert_data:"'path/to/Ant-v5.npz'".
+  # Not shipped: the Ant-v5 expert is still training (SAC; its 400k-step checkpoint, 1126 +- 1000 over 10
+  # deterministic episodes, is expert_data/training/Ant-v5_sac_400000_steps.zip; see expert_data/README.md).
+  # Or record one with python -m sb3_iq.zoo record-expert ... and pass -params expert_data:"'path/to/Ant-v5.npz'".
   expert_data: expert_data/Ant-v5.npz
   ent_coef: !!float 1e-3
   value_term: mixture

@@ -271,15 +271,19 @@ Notes:
   the demos come from the newest checkpoint. The Hopper expert (1924 +- 732, 19 of 25 episodes end by falling) is far
   below the paper's 3533; HalfCheetah (5912 at 150k steps) is above its 5098; Walker2d (4102 +- 623 at 400k steps,
   9 of 25 episodes end by falling) is below its 5275.
-- Those checkpoints are kept in `training/` (3 MB each) so that a later session can train on instead of starting over
+- Those checkpoints are kept in `training/` (3-4 MB each) so that training can go on later instead of starting over
   (`CKPT=expert_data/training/Hopper-v5_sac_200000_steps.zip`):
   `python scripts/make_expert_data.py Hopper-v5 --stage train --resume $CKPT -n 800000`, then
   `python scripts/make_expert_data.py Hopper-v5 --stage record` (RL Zoo's `-i` keeps the networks, not the buffer).
   A first try (50k more steps from the Hopper checkpoint) recorded 494 +- 9: the resumed run restarted with RL Zoo's
   10k random warm-up steps into an empty buffer and had not recovered by then, so that file was not shipped. A
   resume now passes `-params learning_starts:0`, so that the trained policy collects the new buffer's data itself.
-- Ant-v5 and Humanoid-v5 have no demos yet: there was no CPU time left for them. `hyperparams/iq.yml` already has
-  their entries, and a run on them stops with a `FileNotFoundError` that names the missing file.
+- Ant-v5 and Humanoid-v5 have no demos yet. `hyperparams/iq.yml` already has their entries, and a run on them stops
+  with a `FileNotFoundError` that names the missing file. Two Ant-v5 experts are part-way through RL Zoo's 1M steps:
+  seed 0 to 400k steps (`training/Ant-v5_sac_400000_steps.zip`, 1126 +- 1000 over 10 deterministic episodes) and
+  seed 1 (`Ant-v5_sac-s1`, the second expert) to 200k (`training/Ant-v5_sac-s1_200000_steps.zip`, 709 +- 613 over 5).
+  Both go on with `--resume`, e.g. `python scripts/make_expert_data.py Ant-v5 --stage train --resume
+  expert_data/training/Ant-v5_sac_400000_steps.zip -n 600000`, then `--stage record`.
 - Second experts, trained independently of the first (another algorithm or seed) and recorded deterministically as
   `record-expert` does by default: `CartPole-v1_ppo-s1`, `Acrobot-v1_ppo`, `LunarLander-v3_ppo-s1`, `Pendulum-v1_td3`
   and `Hopper-v5_sac-s1`. `docs/benchmarks.md` reports on them; the settings of `hyperparams/iq.yml` were chosen on the
