@@ -283,7 +283,11 @@ Notes:
   seed 0 to 400k steps (`training/Ant-v5_sac_400000_steps.zip`, 1126 +- 1000 over 10 deterministic episodes) and
   seed 1 (`Ant-v5_sac-s1`, the second expert) to 200k (`training/Ant-v5_sac-s1_200000_steps.zip`, 709 +- 613 over 5).
   Both go on with `--resume`, e.g. `python scripts/make_expert_data.py Ant-v5 --stage train --resume
-  expert_data/training/Ant-v5_sac_400000_steps.zip -n 600000`, then `--stage record`.
+  expert_data/training/Ant-v5_sac_400000_steps.zip -n 600000`, then `--stage record`. The returns are SB3's
+  `evaluate_policy` with deterministic actions: `python -c "import gymnasium as gym; from stable_baselines3 import SAC;
+  from stable_baselines3.common.evaluation import evaluate_policy; env = gym.make('Ant-v5'); env.reset(seed=123);
+  print(evaluate_policy(SAC.load('expert_data/training/Ant-v5_sac_400000_steps.zip', device='cpu'), env,
+  n_eval_episodes=10))"` (the seed 1 file with `n_eval_episodes=5`).
 - Second experts, trained independently of the first (another algorithm or seed) and recorded deterministically as
   `record-expert` does by default: `CartPole-v1_ppo-s1`, `Acrobot-v1_ppo`, `LunarLander-v3_ppo-s1`, `Pendulum-v1_td3`
   and `Hopper-v5_sac-s1`. `docs/benchmarks.md` reports on them; the settings of `hyperparams/iq.yml` were chosen on the
