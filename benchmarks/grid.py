@@ -242,6 +242,10 @@ PAPER_STATE_ONLY: dict[tuple[str, int], float] = {
     ("CartPole-v1", 1): 452, ("CartPole-v1", 10): 485, ("LunarLander-v3", 1): 20, ("LunarLander-v3", 10): 220,
     ("Hopper-v5", 1): 2507, ("Hopper-v5", 10): 3465,
 }  # fmt: skip
+#: Table 8's standard deviations where it gives them (none for Hopper)
+PAPER_STATE_ONLY_STD: dict[tuple[str, int], float] = {
+    ("CartPole-v1", 1): 50, ("CartPole-v1", 10): 25, ("LunarLander-v3", 1): 102, ("LunarLander-v3", 10): 69,
+}  # fmt: skip
 
 
 def seeds_of(cell: Cell) -> list[int]:

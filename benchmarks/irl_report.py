@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from grid import PAPER_STATE_ONLY, PAPER_STATE_ONLY_STD
 
 from sb3_iq.envs.point_maze import PointMaze
 from sb3_iq.iq import IQLearnSAC
@@ -393,8 +394,10 @@ def grid_tables(grid_rows: list[dict[str, Any]], images: Path | None = None) -> 
     out: dict[str, list[str]] = {}
     state = [r for r in grid_rows if r.get("state_only") and not r.get("quick") and r.get("split") == "report"]
     if state:
-        paper = {("CartPole-v1", 1): "452 +- 50", ("CartPole-v1", 10): "485 +- 25", ("LunarLander-v3", 1): "20 +- 102",
-                 ("LunarLander-v3", 10): "220 +- 69", ("Hopper-v5", 1): "2507", ("Hopper-v5", 10): "3465"}  # fmt: skip
+        paper = {
+            cell: f"{value:g} +- {PAPER_STATE_ONLY_STD[cell]:g}" if cell in PAPER_STATE_ONLY_STD else f"{value:g}"
+            for cell, value in PAPER_STATE_ONLY.items()
+        }
         lines = [
             "| env | demos | setting | final return | best-of-training | normalised final | seeds | paper |",
             "|---|---|---|---|---|---|---|---|",
