@@ -507,9 +507,10 @@ def train(
 
 #: The IQ-Learn and SQIL attributes a row records as the model resolved them (library defaults filled in).
 RESOLVED = (
-    "learning_rate", "batch_size", "gamma", "ent_coef", "divergence", "alpha_chi", "value_term", "chi2_on_agent",
-    "use_target_network", "tau", "target_update_interval", "terminal_value", "target_clip", "absorbing_chi2_weight",
-    "averaged_policy_tau", "offline_warmup_steps", "gradient_penalty", "lambda_gp", "gradient_penalty_inputs",
+    "learning_rate", "actor_learning_rate", "batch_size", "gamma", "ent_coef", "divergence", "alpha_chi", "value_term",
+    "chi2_on_agent", "use_target_network", "tau", "target_update_interval", "terminal_value", "target_clip",
+    "absorbing_chi2_weight", "averaged_policy_tau", "offline_warmup_steps", "gradient_penalty", "lambda_gp",
+    "gradient_penalty_inputs",
 )  # fmt: skip
 
 
