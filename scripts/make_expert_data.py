@@ -19,6 +19,7 @@ newest checkpoint when CPU time runs out (the manifest then says how many steps 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import subprocess
 import sys
@@ -187,6 +188,23 @@ def trained_steps(model_path: Path) -> int:
         return int(json.loads(archive.read("data"))["num_timesteps"])
 
 
+def resume_chain(model_path: Path, env_id: str) -> list[Path]:
+    """The models that ``model_path`` was trained on from, oldest first, ending with ``model_path`` itself.
+
+    A run started with ``--resume`` (RL Zoo's ``-i``) names the model it went on from in its ``args.yml``; that model
+    may itself come from a resumed run.
+    """
+    import yaml
+
+    chain = [model_path]
+    while (args_file := chain[0].parent / env_id / "args.yml").exists():
+        trained_agent = dict(yaml.load(args_file.read_text(), Loader=yaml.UnsafeLoader)).get("trained_agent")
+        if not trained_agent:
+            break
+        chain.insert(0, REPO / trained_agent)
+    return chain
+
+
 def update_manifest(name: str, spec: ExpertSpec, checkpoint: int | None) -> None:
     """Record how ``expert_data/<name>.npz`` was made in ``manifest.json`` and rewrite the README table."""
     from sb3_iq import ExpertData
@@ -202,17 +220,15 @@ def update_manifest(name: str, spec: ExpertSpec, checkpoint: int | None) -> None
     if checkpoint is not None:
         # Trained with the full budget and recorded from an earlier checkpoint (CPU time ran out)
         command = f"{command} --stage record --checkpoint {checkpoint}"
-    steps = trained_steps(model_path)
-    # A resumed run (RL Zoo's -i) counts its steps from 0: add those of the model it started from.
-    args_file = folder / env_id / "args.yml"
-    if args_file.exists():
-        import yaml
-
-        args = dict(yaml.load(args_file.read_text(), Loader=yaml.UnsafeLoader))
-        if args.get("trained_agent"):
-            steps += trained_steps(REPO / args["trained_agent"])
-            resume = f"python scripts/make_expert_data.py {name} --stage train --resume {args['trained_agent']}"
-            command = f"{resume} -n {trained_steps(model_path)} && {command}"
+    chain = resume_chain(model_path, env_id)
+    # A resumed run (RL Zoo's -i) counts its steps from 0: add those of every model it went on from.
+    steps = sum(trained_steps(model) for model in chain)
+    train_command = f"python scripts/make_expert_data.py {name} --stage train"
+    resumes = [
+        f"{train_command} --resume {earlier.relative_to(REPO)} -n {trained_steps(later)}"
+        for earlier, later in itertools.pairwise(chain)
+    ]
+    command = " && ".join([*resumes, command])
     manifest[name] = dict(
         env=env_id,
         algo=spec.algo,
