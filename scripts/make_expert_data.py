@@ -9,6 +9,7 @@ Usage::
     python scripts/make_expert_data.py CartPole-v1            # train (if needed) and record
     python scripts/make_expert_data.py Hopper-v5 --stage train
     python scripts/make_expert_data.py Hopper-v5 --stage record --checkpoint 300000
+    python scripts/make_expert_data.py Ant-v5 --stage keep     # a checkpoint into expert_data/training/
     python scripts/make_expert_data.py --list
 
 Training is resumable in the sense that a finished run (its final model in ``logs/experts``) is not
@@ -182,6 +183,39 @@ def record(name: str, spec: ExpertSpec, checkpoint: int | None = None) -> None:
     update_manifest(name, spec, checkpoint)
 
 
+def keep(name: str, spec: ExpertSpec, checkpoint: int | None = None) -> Path:
+    """Copy a checkpoint of the newest run into ``expert_data/training/``, to go on from with ``--resume`` later.
+
+    A resumed run counts its steps from 0, so the copy's ``num_timesteps`` is made the total over every run it went
+    on from (:func:`resume_chain`), and its name says that total: a run resumed from the copy then counts on from it.
+
+    :param checkpoint: the checkpoint's own step count in the newest run (default: its latest checkpoint)
+    """
+    from rl_zoo3 import ALGOS
+
+    env_id = spec.env_id or name
+    folder = run_folder(env_id, spec)
+    if checkpoint is None:
+        saved = sorted(int(path.stem.split("_")[2]) for path in folder.glob("rl_model_*_steps.zip"))
+        if not saved:
+            raise SystemExit(f"{folder} holds no checkpoint (rl_model_<steps>_steps.zip) to keep")
+        checkpoint = saved[-1]
+    model_path = folder / f"rl_model_{checkpoint}_steps.zip"
+    if not model_path.exists():
+        raise SystemExit(f"{model_path} does not exist")
+    total = sum(trained_steps(model) for model in resume_chain(model_path, env_id))
+    model = ALGOS[spec.algo].load(model_path, device="cpu")
+    model.num_timesteps = total
+    stem = name if name != env_id else f"{env_id}_{spec.algo}"
+    out = REPO / "expert_data" / "training" / f"{stem}_{total}_steps.zip"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    partial = out.with_name(f"{out.stem}.partial.zip")
+    model.save(partial)
+    partial.replace(out)  # never a half-written file under the final name
+    print(f"{model_path.relative_to(REPO)} -> {out.relative_to(REPO)} ({total} steps in all)")
+    return out
+
+
 def trained_steps(model_path: Path) -> int:
     """``num_timesteps`` stored in an SB3 model zip (read from its JSON, without loading the model)."""
     with zipfile.ZipFile(model_path) as archive:
@@ -326,8 +360,13 @@ Notes:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("names", nargs="*", help="demos to regenerate, by file stem (default: all)")
-    parser.add_argument("--stage", choices=["train", "record", "all"], default="all")
-    parser.add_argument("--checkpoint", type=int, default=None, help="record from the checkpoint of this many steps")
+    parser.add_argument(
+        "--stage",
+        choices=["train", "record", "all", "keep"],
+        default="all",
+        help="keep: copy the newest run's latest (or --checkpoint) checkpoint into expert_data/training/ to resume from",
+    )
+    parser.add_argument("--checkpoint", type=int, default=None, help="record from (or keep) the checkpoint of this many steps")
     parser.add_argument("--list", action="store_true", help="list the experts and exit")
     parser.add_argument("--resume", type=Path, default=None, help="train on from this model zip (RL Zoo's -i)")
     parser.add_argument("-n", "--n-timesteps", type=int, default=None, help="training steps of this run")
@@ -340,6 +379,9 @@ def main() -> None:
         if name not in EXPERTS:
             raise SystemExit(f"unknown demo {name!r}; known: {', '.join(EXPERTS)}")
         spec = EXPERTS[name]
+        if args.stage == "keep":
+            keep(name, spec, args.checkpoint)
+            continue
         if args.stage in ("train", "all"):
             train(name, spec, args.resume, args.n_timesteps)
         if args.stage in ("record", "all"):

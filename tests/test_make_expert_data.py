@@ -54,3 +54,30 @@ def test_resume_chain_of_a_run_that_was_not_resumed(make_expert_data, tmp_path: 
     (model.parent / "Ant-v5" / "args.yml").write_text(yaml.dump({"algo": "sac", "trained_agent": ""}))
 
     assert make_expert_data.resume_chain(model, "Ant-v5") == [model]
+
+
+def test_keep_copies_the_latest_checkpoint_with_the_steps_of_every_run(make_expert_data, tmp_path: Path, monkeypatch) -> None:
+    from stable_baselines3 import SAC
+
+    spec = make_expert_data.ExpertSpec(algo="sac", n_episodes=1, env_id="Pendulum-v1", run_name="Pendulum-v1_sac-s1")
+    monkeypatch.setattr(make_expert_data, "LOG_FOLDER", tmp_path / "logs")
+    folder = tmp_path / "logs/Pendulum-v1_sac-s1/sac/Pendulum-v1_2"
+    fake_model(tmp_path / "expert_data/training/Pendulum-v1_sac-s1_300_steps.zip", 300)
+    model = SAC("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[8]), seed=0)
+    model.num_timesteps = 100  # as RL Zoo's -i run counts: from 0
+    for steps in (50, 100):
+        model.save(folder / f"rl_model_{steps}_steps.zip")
+    (folder / "Pendulum-v1").mkdir()
+    (folder / "Pendulum-v1" / "args.yml").write_text(
+        yaml.dump({"algo": "sac", "trained_agent": "expert_data/training/Pendulum-v1_sac-s1_300_steps.zip"})
+    )
+
+    kept = make_expert_data.keep("Pendulum-v1_sac-s1", spec)
+
+    assert kept == tmp_path / "expert_data/training/Pendulum-v1_sac-s1_400_steps.zip"
+    assert make_expert_data.trained_steps(kept) == 400
+    assert make_expert_data.resume_chain(kept, "Pendulum-v1") == [kept]
+    restored = SAC.load(kept, device="cpu")
+    for name, value in model.policy.state_dict().items():
+        assert (restored.policy.state_dict()[name] == value).all(), name
+    assert not list(kept.parent.glob("*.partial.zip"))
