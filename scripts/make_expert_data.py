@@ -212,7 +212,7 @@ def keep(name: str, spec: ExpertSpec, checkpoint: int | None = None) -> Path:
     partial = out.with_name(f"{out.stem}.partial.zip")
     model.save(partial)
     partial.replace(out)  # never a half-written file under the final name
-    print(f"{model_path.relative_to(REPO)} -> {out.relative_to(REPO)} ({total} steps in all)")
+    print(f"{shown_path(model_path)} -> {shown_path(out)} ({total} steps in all)")
     return out
 
 
@@ -220,6 +220,11 @@ def trained_steps(model_path: Path) -> int:
     """``num_timesteps`` stored in an SB3 model zip (read from its JSON, without loading the model)."""
     with zipfile.ZipFile(model_path) as archive:
         return int(json.loads(archive.read("data"))["num_timesteps"])
+
+
+def shown_path(path: Path) -> Path:
+    """``path`` relative to the repository where it lies inside it, as commands here are run from its root."""
+    return path.relative_to(REPO) if path.is_relative_to(REPO) else path
 
 
 def resume_chain(model_path: Path, env_id: str) -> list[Path]:
@@ -259,7 +264,7 @@ def update_manifest(name: str, spec: ExpertSpec, checkpoint: int | None) -> None
     steps = sum(trained_steps(model) for model in chain)
     train_command = f"python scripts/make_expert_data.py {name} --stage train"
     resumes = [
-        f"{train_command} --resume {earlier.relative_to(REPO)} -n {trained_steps(later)}"
+        f"{train_command} --resume {shown_path(earlier)} -n {trained_steps(later)}"
         for earlier, later in itertools.pairwise(chain)
     ]
     command = " && ".join([*resumes, command])
