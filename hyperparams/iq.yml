@@ -157,8 +157,9 @@ HalfCheetah-v5:
 
 Ant-v5:
   <<: *mujoco
-  # Not shipped: the Ant-v5 expert is still training (SAC; its 400k-step checkpoint, 1126 +- 1000 over 10
-  # deterministic episodes, is expert_data/training/Ant-v5_sac_400000_steps.zip; see expert_data/README.md).
+  # Not shipped: the Ant-v5 expert is still training (SAC; its 750k-step checkpoint, 3103 +- 1057 over 10
+  # deterministic episodes and still falling in most, is expert_data/training/Ant-v5_sac_750000_steps.zip; see
+  # expert_data/README.md).
   # Or record one with python -m sb3_iq.zoo record-expert ... and pass -params expert_data:"'path/to/Ant-v5.npz'".
   expert_data: expert_data/Ant-v5.npz
   ent_coef: !!float 1e-3

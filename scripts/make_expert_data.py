@@ -334,14 +334,17 @@ Notes:
   10k random warm-up steps into an empty buffer and had not recovered by then, so that file was not shipped. A
   resume now passes `-params learning_starts:0`, so that the trained policy collects the new buffer's data itself.
 - Ant-v5 and Humanoid-v5 have no demos yet. `hyperparams/iq.yml` already has their entries, and a run on them stops
-  with a `FileNotFoundError` that names the missing file. Two Ant-v5 experts are part-way through RL Zoo's 1M steps:
-  seed 0 to 400k steps (`training/Ant-v5_sac_400000_steps.zip`, 1126 +- 1000 over 10 deterministic episodes) and
-  seed 1 (`Ant-v5_sac-s1`, the second expert) to 200k (`training/Ant-v5_sac-s1_200000_steps.zip`, 709 +- 613 over 5).
-  Both go on with `--resume`, e.g. `python scripts/make_expert_data.py Ant-v5 --stage train --resume
-  expert_data/training/Ant-v5_sac_400000_steps.zip -n 600000`, then `--stage record`. The returns are SB3's
+  with a `FileNotFoundError` that names the missing file. Two Ant-v5 experts are part-way through RL Zoo's 1M steps,
+  their latest checkpoints kept with `--stage keep`: seed 0 at 750k steps (`training/Ant-v5_sac_750000_steps.zip`,
+  3103 +- 1057 over 10 deterministic episodes) and seed 1 (`Ant-v5_sac-s1`, the second expert) at 400k
+  (`training/Ant-v5_sac-s1_400000_steps.zip`, 1804 +- 714 over 5). Seed 0 still falls in most episodes: recorded from
+  its 750k-step checkpoint (`--stage record --checkpoint 350000` of its resumed run), 18 of 25 episodes ended in a fall
+  and the file averaged 1619 +- 1307 (its 7 full-length episodes 2847 to 4167), so it was not shipped. Both go on with
+  `--resume`, e.g. `python scripts/make_expert_data.py Ant-v5 --stage train --resume
+  expert_data/training/Ant-v5_sac_750000_steps.zip -n 250000`, then `--stage record`. The returns are SB3's
   `evaluate_policy` with deterministic actions: `python -c "import gymnasium as gym; from stable_baselines3 import SAC;
   from stable_baselines3.common.evaluation import evaluate_policy; env = gym.make('Ant-v5'); env.reset(seed=123);
-  print(evaluate_policy(SAC.load('expert_data/training/Ant-v5_sac_400000_steps.zip', device='cpu'), env,
+  print(evaluate_policy(SAC.load('expert_data/training/Ant-v5_sac_750000_steps.zip', device='cpu'), env,
   n_eval_episodes=10))"` (the seed 1 file with `n_eval_episodes=5`).
 - Second experts, trained independently of the first (another algorithm or seed) and recorded deterministically as
   `record-expert` does by default: `CartPole-v1_ppo-s1`, `Acrobot-v1_ppo`, `LunarLander-v3_ppo-s1`, `Pendulum-v1_td3`
