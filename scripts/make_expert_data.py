@@ -339,8 +339,8 @@ Notes:
   3103 +- 1057 over 10 deterministic episodes) and seed 1 (`Ant-v5_sac-s1`, the second expert) at 400k
   (`training/Ant-v5_sac-s1_400000_steps.zip`, 1804 +- 714 over 5). Seed 0 still falls in most episodes: recorded from
   its 750k-step checkpoint (`--stage record --checkpoint 350000` of its resumed run), 18 of 25 episodes ended in a fall
-  and the file averaged 1619 +- 1307 (its 7 full-length episodes 2847 to 4167), so it was not shipped. Both go on with
-  `--resume`, e.g. `python scripts/make_expert_data.py Ant-v5 --stage train --resume
+  and the file averaged 1619 +- 1307 (of its 7 full-length episodes four scored 3957 to 4167, three 552 to 1906), so
+  it was not shipped. Both go on with `--resume`, e.g. `python scripts/make_expert_data.py Ant-v5 --stage train --resume
   expert_data/training/Ant-v5_sac_750000_steps.zip -n 250000`, then `--stage record`. The returns are SB3's
   `evaluate_policy` with deterministic actions: `python -c "import gymnasium as gym; from stable_baselines3 import SAC;
   from stable_baselines3.common.evaluation import evaluate_policy; env = gym.make('Ant-v5'); env.reset(seed=123);
