@@ -510,7 +510,7 @@ RESOLVED = (
     "learning_rate", "actor_learning_rate", "batch_size", "gamma", "ent_coef", "divergence", "alpha_chi", "value_term",
     "chi2_on_agent", "use_target_network", "tau", "target_update_interval", "terminal_value", "target_clip",
     "absorbing_chi2_weight", "averaged_policy_tau", "offline_warmup_steps", "gradient_penalty", "lambda_gp",
-    "gradient_penalty_inputs",
+    "gradient_penalty_inputs", "expert_obs_noise",
 )  # fmt: skip
 
 

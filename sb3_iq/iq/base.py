@@ -36,6 +36,7 @@ from sb3_iq.iq.demos import ExpertDataLike, channel_first_like, select_expert_da
 from sb3_iq.iq.inverse_dynamics import InverseDynamicsModel, reads_observation_space
 from sb3_iq.iq.options import (
     check_batch_size,
+    check_expert_obs_noise,
     check_gamma,
     check_options,
     check_replay_buffer_class,
@@ -248,6 +249,12 @@ class IQLearn(OffPolicyAlgorithm):
         step, so that the agent's own transitions come from a policy that already imitates the demos rather than from a
         random one (the first ``learning_starts`` steps still act at random, as in SB3). It needs the demos' actions.
         0: none
+    :param expert_obs_noise: add Gaussian noise to the states of every batch of demo transitions, per dimension this
+        many standard deviations of the demos' observations (``s`` and ``s'`` the same draw, so that the transition's
+        step is kept; :meth:`~sb3_iq.iq.buffers.ExpertReplayBuffer.with_observation_noise`). It asks the Q-function to
+        keep the demo's action preferred in a neighbourhood of each demo state rather than at the state alone, which
+        matters where there are a few dozen demo transitions (training with input noise is a smoothness regulariser,
+        Bishop 1995). Flat ``Box`` observations only. 0: none
     :param weight_decay: L2 penalty of the optimisers (Adam's ``weight_decay``, set through the policy's
         ``optimizer_kwargs``). None: the variant's default, 1e-4 for soft-Q offline, where without it the Q-values keep
         growing once the demo actions are fitted and the greedy policy drifts away from the expert's late in training,
@@ -330,6 +337,7 @@ class IQLearn(OffPolicyAlgorithm):
         actor_bc_weight: float = 0.0,
         state_only_expert_term: str = "auto",
         offline_warmup_steps: int = 0,
+        expert_obs_noise: float = 0.0,
         weight_decay: float | None = None,
         observation_space: spaces.Space | None = None,
         action_space: spaces.Space | None = None,
@@ -407,6 +415,7 @@ class IQLearn(OffPolicyAlgorithm):
         self.actor_bc_weight = actor_bc_weight
         self.state_only_expert_term = state_only_expert_term
         self.offline_warmup_steps = offline_warmup_steps
+        self.expert_obs_noise = expert_obs_noise
         self.weight_decay = resolve_weight_decay(weight_decay, policy_kwargs, defaults.get("weight_decay", 0.0))
         self.expert_buffer = None
         self.state_only = False
@@ -634,6 +643,7 @@ class IQLearn(OffPolicyAlgorithm):
                 "demo transitions (they are drawn with replacement). That is fine, but a smaller batch costs less.",
                 stacklevel=2,
             )
+        check_expert_obs_noise(getattr(self, "expert_obs_noise", 0.0), self.observation_space)
         # "v0" needs the trajectories' true first states, which a jittered subsample need not keep.
         expert_buffer = make_expert_buffer(
             data, self.observation_space, self.action_space, device=self.device, initial_obs=selected.initial_obs
@@ -777,6 +787,10 @@ class IQLearn(OffPolicyAlgorithm):
         """``batch_size`` expert transitions, and online as many of the agent's, concatenated."""
         assert self.expert_buffer is not None
         expert = self.expert_buffer.sample(batch_size, env=self._vec_normalize_env)
+        noise = getattr(self, "expert_obs_noise", 0.0)  # absent from models saved before it
+        if noise > 0:
+            assert isinstance(self.expert_buffer, ExpertReplayBuffer)  # check_options refuses dict observations
+            expert = self.expert_buffer.with_observation_noise(expert, noise, env=self._vec_normalize_env)
         if not self.online:
             return _Batch(expert.observations, expert.actions, expert.next_observations, expert.dones.flatten(), batch_size)
         assert self.replay_buffer is not None

@@ -36,6 +36,7 @@ class _ExpertBufferMixin:
     initial_observations: Any
     _tensors: ReplayBufferSamples | None = None
     _initial_tensor: th.Tensor | None = None
+    _raw_spread: np.ndarray | None = None
 
     def _fill(self, expert_data: ExpertData, initial_obs: Any = None) -> None:
         n = len(expert_data)
@@ -85,6 +86,25 @@ class _ExpertBufferMixin:
         tensors = self._tensors
         assert tensors is not None
         return ReplayBufferSamples(*(field[indices] for field in tensors[:5]))
+
+    def with_observation_noise(self, samples: Any, scale: float, env: VecNormalize | None = None) -> Any:
+        """``samples`` with Gaussian noise of ``scale`` times the demos' per-dimension spread added to the states.
+
+        The spread is the standard deviation over the buffer's observations, in the space the samples are in (through
+        ``VecNormalize``'s current statistics where it normalises them). ``s`` and ``s'`` get the same draw, so the step
+        a transition takes is kept; a dimension that does not vary over the demos gets none. Flat observations only.
+        """
+        buffer: Any = self
+        if self._raw_spread is None:  # the demos never change once filled: their spread is taken once
+            # (N, 1, obs_dim) -> (obs_dim,): over the states and the next states alike
+            raw = np.concatenate([buffer.observations[:, 0], buffer.next_observations[:, 0]]).astype(np.float64)
+            self._raw_spread = raw.std(axis=0)
+        spread = self._raw_spread
+        if env is not None and env.norm_obs:
+            spread = spread / np.sqrt(env.obs_rms.var + env.epsilon)  # type: ignore[union-attr,attr-defined]
+        std = buffer.to_torch(np.asarray(spread, dtype=np.float32))
+        noise = th.randn_like(samples.observations) * (scale * std)  # (B, obs_dim)
+        return samples._replace(observations=samples.observations + noise, next_observations=samples.next_observations + noise)
 
     def sample_initial_observations(self, env: VecNormalize | None = None) -> th.Tensor | dict[str, th.Tensor]:
         """All the expert trajectories' first observations, normalised like samples, as tensors."""

@@ -139,12 +139,25 @@ def check_options(model: IQLearn) -> None:
             "state_only_expert_term='expectation' has a closed form for divergence 'chi2' or 'tv' only, got "
             f"divergence={model.divergence!r}: use 'sample'"
         )
+    check_expert_obs_noise(model.expert_obs_noise, getattr(model, "observation_space", None))
     warmup = model.offline_warmup_steps
     if isinstance(warmup, bool) or not isinstance(warmup, int) or warmup < 0:
         raise ValueError(f"offline_warmup_steps must be an integer >= 0, got {warmup!r}")
     if warmup > 0 and not model.online:
         raise ValueError(
             f"offline_warmup_steps={warmup} warms an online run up on the demos alone: offline, every step is such a step"
+        )
+
+
+def check_expert_obs_noise(noise: Any, observation_space: spaces.Space | None) -> None:
+    """``expert_obs_noise``: a number >= 0, and above 0 only with flat ``Box`` observations (None: not known yet)."""
+    if isinstance(noise, bool) or not isinstance(noise, int | float) or not noise >= 0 or not np.isfinite(noise):
+        raise ValueError(f"expert_obs_noise must be a number >= 0, got {noise!r}")
+    space = observation_space
+    if noise > 0 and space is not None and not (isinstance(space, spaces.Box) and len(space.shape) == 1):
+        raise ValueError(
+            f"expert_obs_noise={noise!r} adds noise to flat Box observations, in units of the demos' spread; the "
+            f"observation space is {space}: use expert_obs_noise=0"
         )
 
 

@@ -211,6 +211,7 @@ def test_all_options_train_save_and_load(online, discrete, cartpole_demos, pendu
         target_clip="auto",
         averaged_policy_tau=0.05,
         offline_warmup_steps=5 if online else 0,
+        expert_obs_noise=0.1,
         batch_size=8,
         learning_starts=20,
         buffer_size=500,
@@ -610,3 +611,49 @@ def test_actor_bc_weight_is_checked(cartpole_demos, pendulum_demos):
         IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, actor_bc_weight=0.4)
     with pytest.raises(ValueError, match=r"actor_bc_weight=0\.4 clones the demos' actions, which state-only demos"):
         IQLearn("MlpPolicy", "Pendulum-v1", expert_data=pendulum_demos.without_actions(), actor_bc_weight=0.4)
+
+
+def test_expert_obs_noise_perturbs_the_demo_half_of_each_batch_only_and_is_saved(cartpole_demos, tmp_path):
+    kwargs = dict(expert_data=cartpole_demos, batch_size=32, learning_starts=10, buffer_size=200, policy_kwargs=TINY)
+    model = IQLearn("MlpPolicy", "CartPole-v1", expert_obs_noise=0.3, seed=0, **kwargs)
+    model.learn(20)  # fills the agent's buffer and takes a few steps
+    np.random.seed(1)
+    th.manual_seed(1)
+    noisy = model._sample_batch(32)
+    model.expert_obs_noise = 0.0
+    np.random.seed(1)
+    th.manual_seed(1)
+    clean = model._sample_batch(32)
+    # (2B, 4): the expert's rows first, then the agent's
+    assert not th.allclose(noisy.observations[:32], clean.observations[:32])
+    noise = noisy.observations[:32] - clean.observations[:32]
+    th.testing.assert_close(noisy.next_observations[:32] - clean.next_observations[:32], noise)
+    assert th.equal(noisy.observations[32:], clean.observations[32:]) and th.equal(noisy.actions, clean.actions)
+    model.expert_obs_noise = 0.3
+    model.save(tmp_path / "m.zip")
+    assert IQLearn.load(tmp_path / "m.zip").expert_obs_noise == 0.3
+
+
+def test_expert_obs_noise_changes_what_offline_training_learns(cartpole_demos):
+    def trained(noise: float) -> dict[str, th.Tensor]:
+        model = IQLearn(
+            "MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, online=False, expert_obs_noise=noise, batch_size=16,
+            policy_kwargs=TINY, seed=0,
+        )  # fmt: skip
+        return model.learn(30).policy.state_dict()
+
+    plain, again, noisy = trained(0.0), trained(0.0), trained(0.5)
+    assert all(th.equal(plain[key], again[key]) for key in plain)
+    assert not all(th.equal(plain[key], noisy[key]) for key in plain)
+
+
+def test_expert_obs_noise_is_checked(cartpole_demos):
+    for bad in (-0.1, True, float("inf"), "0.1"):
+        with pytest.raises(ValueError, match=re.escape(f"expert_obs_noise must be a number >= 0, got {bad!r}")):
+            IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, expert_obs_noise=bad)
+    dict_space = gym.spaces.Dict({"x": gym.spaces.Box(-1, 1, (4,))})
+    with pytest.raises(ValueError, match=r"expert_obs_noise=0\.1 adds noise to flat Box observations.*Dict"):
+        IQLearn(
+            "MultiInputPolicy", None, observation_space=dict_space, action_space=gym.spaces.Discrete(2), online=False,
+            expert_obs_noise=0.1, _init_setup_model=False,
+        )  # fmt: skip
