@@ -240,10 +240,10 @@ def checks(groups: dict) -> list[str]:
     """Cell by cell: IQ-Learn against BC and SQIL (default settings), and final against best-of-training."""
     lines = ["# Grid comparisons (made by `python benchmarks/grid.py report`)", ""]
     lines.append(
-        "| env | split | demos | IQ final (norm.) | IQ best (norm.) | final/best | BC final (norm.) | IQ >= BC "
-        "| SQIL final (norm.) | seeds |"
+        "| env | demos | setting | demo file | split | IQ final (norm.) | IQ best (norm.) | final/best | BC final (norm.) "
+        "| IQ >= BC | SQIL final (norm.) | seeds |"
     )
-    lines.append("|---|---|---|---|---|---|---|---|---|---|")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for key in sorted(groups, key=sort_key):
         methods = groups[key]
         iq = methods.get(("iq", "default"))
@@ -256,7 +256,7 @@ def checks(groups: dict) -> list[str]:
         beats = "yes" if bc and s["nfinal"] >= stats(bc)["nfinal"] else ("no" if bc else "-")
         sqil_text = f"{stats(sqil)['nfinal']:.2f}" if sqil else "-"
         lines.append(
-            f"| {key[0]} | {key[1]} | {key[3]} | {s['nfinal']:.2f} | {s['nbest']:.2f} | {s['ratio']:.2f} | {bc_text} "
+            f"| {describe(key)} | {key[1]} | {s['nfinal']:.2f} | {s['nbest']:.2f} | {s['ratio']:.2f} | {bc_text} "
             f"| {beats} | {sqil_text} | {s['seeds']} |"
         )
     return lines

@@ -69,7 +69,10 @@ def test_quick_grid_runs_every_method_resumes_and_reports(tmp_path):
     assert "| CartPole-v1 | 1 demo, every 20th step |" in page and "SQIL" in page
     assert (tmp_path / "images" / "offline_report.png").stat().st_size > 1000
     assert (tmp_path / "images" / "online_curves.png").stat().st_size > 1000
-    assert (tmp_path / "grid_checks.md").read_text().count("| CartPole-v1 | report | 1 |") == 1
+    checks = (tmp_path / "grid_checks.md").read_text()
+    assert checks.count("| CartPole-v1 | 1 demo, every 20th step | offline, ") == 1  # the offline cell, once
+    cells = [line for line in checks.splitlines() if line.startswith("| ") and not line.startswith("| env ")]
+    assert cells and all(" | offline, " in line or " | online, " in line for line in cells)  # each says its setting
 
 
 def test_every_benchmark_command_prints_its_help():

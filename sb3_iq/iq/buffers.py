@@ -36,7 +36,7 @@ class _ExpertBufferMixin:
     initial_observations: Any
     _tensors: ReplayBufferSamples | None = None
     _initial_tensor: th.Tensor | None = None
-    _raw_spread: np.ndarray | None = None
+    _raw_spread: th.Tensor | None = None
 
     def _fill(self, expert_data: ExpertData, initial_obs: Any = None) -> None:
         n = len(expert_data)
@@ -98,11 +98,11 @@ class _ExpertBufferMixin:
         if self._raw_spread is None:  # the demos never change once filled: their spread is taken once
             # (N, 1, obs_dim) -> (obs_dim,): over the states and the next states alike
             raw = np.concatenate([buffer.observations[:, 0], buffer.next_observations[:, 0]]).astype(np.float64)
-            self._raw_spread = raw.std(axis=0)
-        spread = self._raw_spread
-        if env is not None and env.norm_obs:
-            spread = spread / np.sqrt(env.obs_rms.var + env.epsilon)  # type: ignore[union-attr,attr-defined]
-        std = buffer.to_torch(np.asarray(spread, dtype=np.float32))
+            self._raw_spread = buffer.to_torch(raw.std(axis=0).astype(np.float32))
+        std = self._raw_spread
+        if env is not None and env.norm_obs:  # VecNormalize's statistics move: divided afresh at each call
+            running = np.sqrt(env.obs_rms.var + env.epsilon)  # type: ignore[union-attr,attr-defined]
+            std = std / buffer.to_torch(running.astype(np.float32))
         noise = th.randn_like(samples.observations) * (scale * std)  # (B, obs_dim)
         return samples._replace(observations=samples.observations + noise, next_observations=samples.next_observations + noise)
 
