@@ -157,10 +157,8 @@ HalfCheetah-v5:
 
 Ant-v5:
   <<: *mujoco
-  # Not shipped: the Ant-v5 expert is still training (SAC; its 750k-step checkpoint, 3103 +- 1057 over 10
-  # deterministic episodes and still falling in most, is expert_data/training/Ant-v5_sac_750000_steps.zip; see
-  # expert_data/README.md).
-  # Or record one with python -m sb3_iq.zoo record-expert ... and pass -params expert_data:"'path/to/Ant-v5.npz'".
+  # SAC after RL Zoo's 1M steps, 25 deterministic episodes averaging 4879 +- 1186 (4 of them end in a fall; the
+  # paper's expert: 4700). No imitation run has used it yet; see expert_data/README.md.
   expert_data: expert_data/Ant-v5.npz
   ent_coef: !!float 1e-3
   value_term: mixture

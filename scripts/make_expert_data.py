@@ -333,18 +333,20 @@ Notes:
   A first try (50k more steps from the Hopper checkpoint) recorded 494 +- 9: the resumed run restarted with RL Zoo's
   10k random warm-up steps into an empty buffer and had not recovered by then, so that file was not shipped. A
   resume now passes `-params learning_starts:0`, so that the trained policy collects the new buffer's data itself.
-- Ant-v5 and Humanoid-v5 have no demos yet. `hyperparams/iq.yml` already has their entries, and a run on them stops
-  with a `FileNotFoundError` that names the missing file. Two Ant-v5 experts are part-way through RL Zoo's 1M steps,
-  their latest checkpoints kept with `--stage keep`: seed 0 at 750k steps (`training/Ant-v5_sac_750000_steps.zip`,
-  3103 +- 1057 over 10 deterministic episodes) and seed 1 (`Ant-v5_sac-s1`, the second expert) at 400k
-  (`training/Ant-v5_sac-s1_400000_steps.zip`, 1804 +- 714 over 5). Seed 0 still falls in most episodes: recorded from
-  its 750k-step checkpoint (`--stage record --checkpoint 350000` of its resumed run), 18 of 25 episodes ended in a fall
-  and the file averaged 1619 +- 1307 (of its 7 full-length episodes four scored 3957 to 4167, three 552 to 1906), so
-  it was not shipped. Both go on with `--resume`, e.g. `python scripts/make_expert_data.py Ant-v5 --stage train --resume
-  expert_data/training/Ant-v5_sac_750000_steps.zip -n 250000`, then `--stage record`. The returns are SB3's
+- Ant-v5 (seed 0) is SAC after RL Zoo's 1M steps, trained over several resumed runs: 400k, then to 750k (3103 +-
+  1057 over 10 deterministic episodes, still falling in most: recorded there, 18 of 25 episodes fell and the file
+  averaged 1619 +- 1307, so it was not shipped), then to 1M (`--resume expert_data/training/Ant-v5_sac_750000_steps.zip
+  -n 250000`). Along the last run, 5 deterministic episodes each: 800k 974 +- 1267, 850k 2498 +- 1841, 900k 4244 +-
+  1390, 950k 3347 +- 1816; at 1M, 4857 +- 934 over 10 (8 full-length). `Ant-v5.npz` is recorded from the 1M model:
+  4879 +- 1186 over 25 episodes, 21 of them full-length (the paper's expert: 4700). The 750k and 1M checkpoints are
+  kept in `training/`. Humanoid-v5 has no demos yet: `hyperparams/iq.yml` already has its entry, and a run on it stops
+  with a `FileNotFoundError` that names the missing file. The second Ant-v5 expert (`Ant-v5_sac-s1`, seed 1) is
+  part-way through RL Zoo's 1M steps: 400k kept (`training/Ant-v5_sac-s1_400000_steps.zip`, 1804 +- 714 over 5),
+  resumed with `python scripts/make_expert_data.py Ant-v5_sac-s1 --stage train --resume
+  expert_data/training/Ant-v5_sac-s1_400000_steps.zip -n 600000`. The returns are SB3's
   `evaluate_policy` with deterministic actions: `python -c "import gymnasium as gym; from stable_baselines3 import SAC;
   from stable_baselines3.common.evaluation import evaluate_policy; env = gym.make('Ant-v5'); env.reset(seed=123);
-  print(evaluate_policy(SAC.load('expert_data/training/Ant-v5_sac_750000_steps.zip', device='cpu'), env,
+  print(evaluate_policy(SAC.load('expert_data/training/Ant-v5_sac_1000000_steps.zip', device='cpu'), env,
   n_eval_episodes=10))"` (the seed 1 file with `n_eval_episodes=5`).
 - Second experts, trained independently of the first (another algorithm or seed) and recorded deterministically as
   `record-expert` does by default: `CartPole-v1_ppo-s1`, `Acrobot-v1_ppo`, `LunarLander-v3_ppo-s1`, `Pendulum-v1_td3`
