@@ -48,7 +48,7 @@ def test_observation_noise_is_the_demos_spread_times_the_scale_and_the_same_for_
     vec_normalize = VecNormalize(DummyVecEnv([lambda: gym.make("Pendulum-v1")]), norm_reward=False)
     vec_normalize.obs_rms.var = np.array([4.0, 4.0, 4.0])
     normalised = buffer.sample(20000, env=vec_normalize)
-    noise = (buffer.with_observation_noise(normalised, 0.5, env=vec_normalize).observations - normalised.observations)
+    noise = buffer.with_observation_noise(normalised, 0.5, env=vec_normalize).observations - normalised.observations
     np.testing.assert_allclose(noise.numpy().std(axis=0), 0.5 * spread / np.sqrt(4.0 + vec_normalize.epsilon), rtol=0.05)
 
 
