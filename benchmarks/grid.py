@@ -148,12 +148,14 @@ PENDULUM = [
     Cell("Pendulum-v1", "Pendulum-v1", 3, 1, True, 20_000, "tune"),
     Cell("Pendulum-v1", "Pendulum-v1_td3", 3, 1, True, 20_000, "report"),
 ]
-#: Hopper's report expert is a second one (the shipped first is weak, 1924); HalfCheetah and Walker2d have one expert
-#: each, on which no setting was chosen.
+#: Hopper's report expert is a second one (the shipped first is weak, 1924); HalfCheetah, Walker2d and Ant report on
+#: their first expert, on which no setting was chosen (Ant's paper settings, ent_coef 1e-3 and the "mixture" value
+#: term, as its hyperparams/iq.yml entry).
 MUJOCO = [
     Cell("Hopper-v5", "Hopper-v5_sac-s1", 1, 1, True, 300_000, "report"),
     Cell("HalfCheetah-v5", "HalfCheetah-v5", 1, 1, True, 300_000, "report"),
     Cell("Walker2d-v5", "Walker2d-v5", 1, 1, True, 300_000, "report"),
+    Cell("Ant-v5", "Ant-v5", 1, 1, True, 300_000, "report"),
 ]
 #: Hopper's first expert, on whose demos the MuJoCo entries of hyperparams/iq.yml were chosen: options that might change
 #: those entries (an averaged acting policy, ...) are tried here before any report cell.
@@ -235,6 +237,7 @@ PAPER: dict[tuple[str, int, bool], tuple[float | None, float | None]] = {
     ("LunarLander-v3", 1, False): (127, -50), ("LunarLander-v3", 3, False): (239, 69),
     ("LunarLander-v3", 10, False): (285, 252),
     ("Hopper-v5", 1, True): (3546, None), ("HalfCheetah-v5", 1, True): (5077, None), ("Walker2d-v5", 1, True): (5134, None),
+    ("Ant-v5", 1, True): (4363, None),
 }  # fmt: skip
 
 #: Table 8 (Appendix D.4): online imitation from the demos' states alone, by (env, demos); IQ-Learn only.

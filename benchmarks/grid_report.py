@@ -29,6 +29,7 @@ ENV_ORDER = (
     "Hopper-v5",
     "HalfCheetah-v5",
     "Walker2d-v5",
+    "Ant-v5",
     "InvertedDoublePendulum-v5",
     "MountainCarContinuous-v0",
     "Reacher-v5",
