@@ -158,8 +158,12 @@ MUJOCO = [
     Cell("Ant-v5", "Ant-v5", 1, 1, True, 300_000, "report"),
 ]
 #: Hopper's first expert, on whose demos the MuJoCo entries of hyperparams/iq.yml were chosen: options that might change
-#: those entries (an averaged acting policy, ...) are tried here before any report cell.
-MUJOCO_TUNE = [Cell("Hopper-v5", "Hopper-v5", 1, 1, True, 300_000, "tune")]
+#: those entries (an averaged acting policy, ...) are tried here before any report cell. HalfCheetah's second expert
+#: came after its report rows on the first, so it is the one its settings may be tried on.
+MUJOCO_TUNE = [
+    Cell("Hopper-v5", "Hopper-v5", 1, 1, True, 300_000, "tune"),
+    Cell("HalfCheetah-v5", "HalfCheetah-v5_sac-s1", 1, 1, True, 300_000, "tune"),
+]
 #: Table 8 of the paper: imitation from the expert's states alone (online, whole demos; library defaults but on Hopper)
 STATE_ONLY = (
     [

@@ -349,13 +349,17 @@ Notes:
   print(evaluate_policy(SAC.load('expert_data/training/Ant-v5_sac_1000000_steps.zip', device='cpu'), env,
   n_eval_episodes=10))"` (the seed 1 file with `n_eval_episodes=5`).
 - Second experts, trained independently of the first (another algorithm or seed) and recorded deterministically as
-  `record-expert` does by default: `CartPole-v1_ppo-s1`, `Acrobot-v1_ppo`, `LunarLander-v3_ppo-s1`, `Pendulum-v1_td3`
-  and `Hopper-v5_sac-s1`. `docs/benchmarks.md` reports on them; the settings of `hyperparams/iq.yml` were chosen on the
-  first experts' files. An A2C CartPole expert (rl_zoo3 a2c.yml, seed 1) was tried first and set aside for its own
+  `record-expert` does by default: `CartPole-v1_ppo-s1`, `Acrobot-v1_ppo`, `LunarLander-v3_ppo-s1`, `Pendulum-v1_td3`,
+  `Hopper-v5_sac-s1` and `HalfCheetah-v5_sac-s1`. `docs/benchmarks.md` reports on them, and the settings of
+  `hyperparams/iq.yml` were chosen on the first experts' files; HalfCheetah the other way round: its report rows
+  were made on the first expert's file before the second was trained, so the second is the one to tune on.
+  An A2C CartPole expert (rl_zoo3 a2c.yml, seed 1) was tried first and set aside for its own
   return, 272.5 +- 19.9 of 500, before any imitation run on it. `Hopper-v5_sac-s1` is recorded from its 200k-step
   checkpoint (3361 over 10 deterministic evaluation episodes there; its run was stopped then to free the CPU), kept in
-  `training/Hopper-v5_sac-s1_200000_steps.zip`. The specs of second HalfCheetah and Walker2d experts are in the script,
-  but they were not trained: the CPU went to the benchmarks.
+  `training/Hopper-v5_sac-s1_200000_steps.zip`. `HalfCheetah-v5_sac-s1` (SAC, seed 1, 300k steps in one run of
+  about 95 minutes here) scored, over 5 deterministic episodes: 3076 at 50k steps, 5638 at 100k, 6285 at 150k, 7315
+  at 200k, 7561 at 250k; its file, recorded from the 300k model, averages 8218 +- 92. The spec of a second Walker2d
+  expert is in the script, but it was not trained: the CPU went to the benchmarks.
 - `InvertedDoublePendulum-v5`, `MountainCarContinuous-v0`, `Reacher-v5` and `LunarLanderContinuous-v3` are envs
   that `hyperparams/iq.yml` does not list, for checking the library's defaults where no setting was chosen. Reacher's
   episodes are 50 steps long, so one demo is 50 transitions. The LunarLanderContinuous expert is PPO (1M steps over 16
