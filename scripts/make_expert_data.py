@@ -341,9 +341,10 @@ Notes:
   4879 +- 1186 over 25 episodes, 21 of them full-length (the paper's expert: 4700). The 750k and 1M checkpoints are
   kept in `training/`. Humanoid-v5 has no demos yet: `hyperparams/iq.yml` already has its entry, and a run on it stops
   with a `FileNotFoundError` that names the missing file. The second Ant-v5 expert (`Ant-v5_sac-s1`, seed 1) is
-  part-way through RL Zoo's 1M steps: 400k kept (`training/Ant-v5_sac-s1_400000_steps.zip`, 1804 +- 714 over 5),
-  resumed with `python scripts/make_expert_data.py Ant-v5_sac-s1 --stage train --resume
-  expert_data/training/Ant-v5_sac-s1_400000_steps.zip -n 600000`. The returns are SB3's
+  part-way through RL Zoo's 1M steps: 1804 +- 714 over 5 at 400k, and 1557 +- 836 at 550k, where every one of the 5
+  episodes fell (82-748 steps). The 550k checkpoint is kept (`training/Ant-v5_sac-s1_550000_steps.zip`), to go on with
+  `python scripts/make_expert_data.py Ant-v5_sac-s1 --stage train --resume
+  expert_data/training/Ant-v5_sac-s1_550000_steps.zip -n 450000`. The returns are SB3's
   `evaluate_policy` with deterministic actions: `python -c "import gymnasium as gym; from stable_baselines3 import SAC;
   from stable_baselines3.common.evaluation import evaluate_policy; env = gym.make('Ant-v5'); env.reset(seed=123);
   print(evaluate_policy(SAC.load('expert_data/training/Ant-v5_sac_1000000_steps.zip', device='cpu'), env,
