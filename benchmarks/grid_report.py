@@ -240,11 +240,11 @@ def plot_online(groups: dict, path: Path) -> bool:
 def checks(groups: dict) -> list[str]:
     """Cell by cell: IQ-Learn against BC and SQIL (default settings), and final against best-of-training."""
     lines = ["# Grid comparisons (made by `python benchmarks/grid.py report`)", ""]
-    lines.append(
+    head = (
         "| env | demos | setting | demo file | split | IQ final (norm.) | IQ best (norm.) | final/best | BC final (norm.) "
         "| IQ >= BC | SQIL final (norm.) | seeds |"
     )
-    lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    lines += [head, "|" + "---|" * (head.count("|") - 1)]  # as table(): the separator follows the header
     for key in sorted(groups, key=sort_key):
         methods = groups[key]
         iq = methods.get(("iq", "default"))
