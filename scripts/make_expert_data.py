@@ -12,9 +12,12 @@ Usage::
     python scripts/make_expert_data.py Ant-v5 --stage keep     # a checkpoint into expert_data/training/
     python scripts/make_expert_data.py --list
 
-Training is resumable in the sense that a finished run (its final model in ``logs/experts``) is not
-trained again; MuJoCo runs save a checkpoint every 50k steps so that demos can be recorded from the
-newest checkpoint when CPU time runs out (the manifest then says how many steps the expert had).
+A finished run (its final model in ``logs/experts``) is not trained again. MuJoCo runs save a checkpoint every 50k
+steps, so that demos can be recorded from the newest checkpoint when CPU time runs out (the manifest then says how
+many steps the expert had). Off-policy experts train through ``python -m sb3_iq.zoo train --resumable-checkpoints``:
+each checkpoint holds the replay buffer, counters and random generators too, and ``--stage train`` on a killed run
+goes on from its newest complete checkpoint to the full budget, buffer and all (``--resume`` is for the plain model
+zips kept in ``expert_data/training/``, which hold the networks only).
 """
 
 from __future__ import annotations
@@ -131,19 +134,37 @@ def run_folder(env_id: str, spec: ExpertSpec) -> Path:
 
 
 def train(name: str, spec: ExpertSpec, resume: Path | None = None, n_timesteps: int | None = None) -> None:
-    """Train the expert with ``python -m rl_zoo3.train`` unless its final model exists.
+    """Train the expert with RL Zoo's ``train`` (``python -m sb3_iq.zoo train``) unless its final model exists.
+
+    An unfinished run goes on from its newest resumable checkpoint (replay buffer, counters and random generators kept)
+    to the spec's budget; ``-n`` is then the total, as a checkpoint counts its steps from the start of the run.
 
     :param resume: go on from this model zip (RL Zoo's ``-i``; the replay buffer is not kept, so the run starts
         with the Zoo's warm-up again): MuJoCo checkpoints are kept in ``expert_data/training/`` for that
     :param n_timesteps: steps of this run (default: the spec's, or the Zoo's ``n_timesteps``)
     """
+    from rl_zoo3.utils import ALGOS
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
     env_id = spec.env_id or name
     if (run_folder(env_id, spec) / f"{env_id}.zip").exists():
         print(f"{env_id}: trained expert found in {run_folder(env_id, spec)}")
         return
+    go_on_from = None
     if run_folder(env_id, spec).exists() and resume is None:
-        raise SystemExit(f"{run_folder(env_id, spec)} holds an unfinished run: remove it or record from a checkpoint")
-    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", spec.algo, "--env", env_id, "-f", str(log_folder(spec))]
+        go_on_from = newest_checkpoint(env_id, spec)
+        if go_on_from is None:
+            raise SystemExit(
+                f"{run_folder(env_id, spec)} holds an unfinished run without a resumable checkpoint: remove it, record "
+                "from a checkpoint, or go on from a model zip with --resume"
+            )
+    cmd = [sys.executable, "-m", "sb3_iq.zoo", "train", "--algo", spec.algo, "--env", env_id, "-f", str(log_folder(spec))]
+    if issubclass(ALGOS[spec.algo], OffPolicyAlgorithm):
+        cmd.append("--resumable-checkpoints")
+    if go_on_from is not None:
+        # The checkpoint holds the buffer, counters and random generators: the run goes on to its budget
+        print(f"{env_id}: going on from the checkpoint {shown_path(go_on_from)}", flush=True)
+        cmd += ["-i", str(go_on_from)]
     if resume is not None:
         # RL Zoo's -i loads the networks but not the replay buffer, and SB3 then acts uniformly at random for
         # `learning_starts` steps to fill the empty buffer. For a trained policy that warm-up only fills the buffer
@@ -159,6 +180,31 @@ def train(name: str, spec: ExpertSpec, resume: Path | None = None, n_timesteps: 
         cmd += ["-n", str(spec.n_timesteps)]
     print("+", " ".join(cmd), flush=True)
     subprocess.run(cmd, check=True, cwd=REPO)
+
+
+def newest_checkpoint(env_id: str, spec: ExpertSpec) -> Path | None:
+    """The newest complete resumable checkpoint of this expert's unfinished runs (newest run first), or None."""
+    from sb3_iq.common.checkpoint import latest_checkpoint
+
+    folder = log_folder(spec) / spec.algo
+    runs = sorted(folder.glob(f"{env_id}_*"), key=lambda path: int(path.name.rsplit("_", 1)[1]), reverse=True)
+    for run in runs:
+        if (run / f"{env_id}.zip").exists():
+            return None  # a finished run: what came before it is not to be gone on from
+        found = latest_checkpoint(run)
+        if found is not None:
+            return found
+    return None
+
+
+def is_resumable_checkpoint(path: Path) -> bool:
+    """Whether ``path`` is a checkpoint with its state file beside it (a run resumed from it counts on from it)."""
+    from sb3_iq.common.checkpoint import checkpoint_files
+
+    try:
+        return checkpoint_files(path)["state"].is_file()
+    except ValueError:  # not named <prefix>_<N>_steps.zip
+        return False
 
 
 def record(name: str, spec: ExpertSpec, checkpoint: int | None = None) -> None:
@@ -231,16 +277,21 @@ def resume_chain(model_path: Path, env_id: str) -> list[Path]:
     """The models that ``model_path`` was trained on from, oldest first, ending with ``model_path`` itself.
 
     A run started with ``--resume`` (RL Zoo's ``-i``) names the model it went on from in its ``args.yml``; that model
-    may itself come from a resumed run.
+    may itself come from a resumed run. A run that went on from a resumable checkpoint counts its steps on from it, so
+    it is the same run as the one it went on from: the checkpoint is not in the chain, the models before it are.
     """
     import yaml
 
     chain = [model_path]
-    while (args_file := chain[0].parent / env_id / "args.yml").exists():
+    folder = model_path.parent
+    while (args_file := folder / env_id / "args.yml").exists():
         trained_agent = dict(yaml.load(args_file.read_text(), Loader=yaml.UnsafeLoader)).get("trained_agent")
         if not trained_agent:
             break
-        chain.insert(0, REPO / trained_agent)
+        earlier = REPO / trained_agent
+        if not is_resumable_checkpoint(earlier):
+            chain.insert(0, earlier)
+        folder = earlier.parent
     return chain
 
 

@@ -81,3 +81,73 @@ def test_keep_copies_the_latest_checkpoint_with_the_steps_of_every_run(make_expe
     for name, value in model.policy.state_dict().items():
         assert (restored.policy.state_dict()[name] == value).all(), name
     assert not list(kept.parent.glob("*.partial.zip"))
+
+
+def resumable_checkpoint(path: Path, num_timesteps: int, resumed_from: str | None = None) -> Path:
+    """A fake checkpoint with the state file beside it that makes a run resumed from it count on from it."""
+    fake_model(path, num_timesteps, resumed_from)
+    path.with_name(path.name.replace("rl_model_", "rl_model_state_").replace(".zip", ".pkl")).write_bytes(b"")
+    return path
+
+
+def test_resume_chain_counts_a_run_gone_on_from_a_resumable_checkpoint_once(make_expert_data, tmp_path: Path) -> None:
+    copy = fake_model(tmp_path / "expert_data/training/Ant-v5_sac_200000_steps.zip", 200_000)
+    # resumed from the plain copy: counts from 0, its checkpoints resumable
+    resumable_checkpoint(
+        tmp_path / "logs/sac/Ant-v5_2/rl_model_50000_steps.zip", 50_000, "expert_data/training/Ant-v5_sac_200000_steps.zip"
+    )
+    # gone on from that checkpoint: counts on from its 50k
+    last = fake_model(tmp_path / "logs/sac/Ant-v5_3/Ant-v5.zip", 120_000, "logs/sac/Ant-v5_2/rl_model_50000_steps.zip")
+
+    chain = make_expert_data.resume_chain(last, "Ant-v5")
+
+    assert chain == [copy, last]
+    assert sum(make_expert_data.trained_steps(model) for model in chain) == 320_000
+
+
+@pytest.fixture
+def walker_spec(make_expert_data, tmp_path: Path, monkeypatch):
+    monkeypatch.setattr(make_expert_data, "LOG_FOLDER", tmp_path / "logs")
+    return make_expert_data.ExpertSpec(algo="sac", n_episodes=1, env_id="Walker2d-v5", run_name="Walker2d-v5_sac-s1")
+
+
+def test_newest_checkpoint_looks_past_a_run_killed_before_its_first_checkpoint(make_expert_data, walker_spec, tmp_path):
+    runs = tmp_path / "logs/Walker2d-v5_sac-s1/sac"
+    for steps in (50_000, 100_000):
+        resumable_checkpoint(runs / f"Walker2d-v5_1/rl_model_{steps}_steps.zip", steps)
+    fake_model(runs / "Walker2d-v5_1/rl_model_150000_steps.zip", 150_000)  # no state file: not resumable
+    (runs / "Walker2d-v5_2").mkdir()  # went on from 100k, killed before its first checkpoint
+
+    assert make_expert_data.newest_checkpoint("Walker2d-v5", walker_spec) == runs / "Walker2d-v5_1/rl_model_100000_steps.zip"
+
+    fake_model(runs / "Walker2d-v5_2/Walker2d-v5.zip", 500_000)  # finished
+    assert make_expert_data.newest_checkpoint("Walker2d-v5", walker_spec) is None
+
+
+def test_train_goes_on_from_the_newest_checkpoint_with_its_buffer(make_expert_data, walker_spec, tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr(make_expert_data.subprocess, "run", lambda cmd, **kwargs: calls.append(cmd))
+    run = tmp_path / "logs/Walker2d-v5_sac-s1/sac/Walker2d-v5_1"
+
+    make_expert_data.train("Walker2d-v5_sac-s1", walker_spec)  # a fresh run
+    assert calls[-1][1:4] == ["-m", "sb3_iq.zoo", "train"] and "--resumable-checkpoints" in calls[-1]
+    assert "-i" not in calls[-1]
+
+    run.mkdir(parents=True)
+    with pytest.raises(SystemExit, match="without a resumable checkpoint"):
+        make_expert_data.train("Walker2d-v5_sac-s1", walker_spec)
+
+    checkpoint = resumable_checkpoint(run / "rl_model_50000_steps.zip", 50_000)
+    make_expert_data.train("Walker2d-v5_sac-s1", walker_spec)
+    cmd = calls[-1]
+    assert cmd[cmd.index("-i") + 1] == str(checkpoint)
+    assert "learning_starts:0" not in cmd  # the buffer is kept: no warm-up to skip
+
+
+def test_on_policy_experts_train_without_resumable_checkpoints(make_expert_data, tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr(make_expert_data.subprocess, "run", lambda cmd, **kwargs: calls.append(cmd))
+    monkeypatch.setattr(make_expert_data, "LOG_FOLDER", tmp_path / "logs")
+    spec = make_expert_data.ExpertSpec(algo="ppo", n_episodes=1, env_id="CartPole-v1", run_name="CartPole-v1_ppo-s9")
+    make_expert_data.train("CartPole-v1_ppo-s9", spec)
+    assert "--resumable-checkpoints" not in calls[-1]

@@ -5,7 +5,9 @@ Subcommands:
 - ``train``, ``enjoy``, ``record_video``: RL Zoo's own scripts, with RL Zoo's own flags, after
   :func:`sb3_iq.zoo.register` has added ``iq`` to ``ALGOS`` and ``HYPERPARAMS_SAMPLER``. ``train --algo iq``
   without ``--conf-file`` reads the project's ``hyperparams/iq.yml``. ``record_video`` also takes
-  ``--num-threads N`` (RL Zoo's script has no such flag).
+  ``--num-threads N`` (RL Zoo's script has no such flag). ``train --resumable-checkpoints`` makes ``--save-freq``
+  checkpoints of another off-policy algorithm resumable with ``-i`` as those of ``--algo iq`` are (replay buffer and
+  state beside each; every model zip kept), :mod:`sb3_iq.zoo.resume`.
 - ``record-expert``: roll out a trained agent of any algorithm into a demo file (see
   :mod:`sb3_iq.zoo.record_expert`).
 
@@ -31,7 +33,8 @@ USAGE = f"""usage: {PROG} {{train,enjoy,record_video,record-expert}} [RL Zoo's f
 
 RL Baselines3 Zoo with IQ-Learn registered as --algo {ALGO_NAME}.
 
-  train          rl_zoo3's train (--algo {ALGO_NAME} reads {DEFAULT_CONFIG} unless --conf-file is given)
+  train          rl_zoo3's train (--algo {ALGO_NAME} reads {DEFAULT_CONFIG} unless --conf-file is given;
+                 --resumable-checkpoints: --save-freq checkpoints of any off-policy --algo resume whole with -i)
   enjoy          rl_zoo3's enjoy
   record_video   rl_zoo3's record_video (also takes --num-threads)
   record-expert  roll out a trained agent into an ExpertData demo file (.npz)
@@ -80,9 +83,28 @@ def train_args(args: list[str]) -> list[str]:
     return [*args, "--conf-file", str(DEFAULT_CONFIG)]
 
 
+#: ``train`` flag (not RL Zoo's): resumable ``--save-freq`` checkpoints for an off-policy algorithm other than iq.
+RESUMABLE_FLAG = "--resumable-checkpoints"
+
+
 def _train(args: list[str]) -> None:
     from rl_zoo3.train import train
+    from rl_zoo3.utils import ALGOS
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
+    from sb3_iq.zoo import resume
+
+    if RESUMABLE_FLAG in args:
+        args = [arg for arg in args if arg != RESUMABLE_FLAG]
+        algo = _train_options(args).algo
+        if algo not in ALGOS or not issubclass(ALGOS[algo], OffPolicyAlgorithm):
+            raise SystemExit(
+                f"{PROG} train: {RESUMABLE_FLAG} needs an off-policy --algo (its checkpoints hold the replay buffer), "
+                f"got --algo {algo}"
+            )
+        if algo != ALGO_NAME:
+            # RL Zoo keeps every checkpoint's model zip: so do these (the buffers and state files of the newest two)
+            resume.install(algo, keep_models=True)
     args = train_args(args)
     with _argv(f"{PROG} train", args):
         try:

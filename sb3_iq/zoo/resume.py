@@ -13,6 +13,10 @@ changes three methods of RL Zoo's ``ExperimentManager`` (other algorithms are le
 
 Offline runs then end exactly where an uninterrupted run ends. Online runs go on in a new episode of RL Zoo's new env
 (its ``Monitor`` files do not pickle), so they are not bit-identical.
+
+``train --resumable-checkpoints`` installs the same for another off-policy algorithm (``--algo sac``, an expert's long
+run), keeping every checkpoint's model zip as RL Zoo's own checkpoints are kept (the replay buffers and state files of
+the newest two only).
 """
 
 from __future__ import annotations
@@ -23,6 +27,9 @@ from typing import Any
 
 #: Set on a model that ``_load_pretrained_agent`` resumed from a checkpoint.
 RESUMED = "_sb3_iq_resumed_from_checkpoint"
+
+#: The algorithms whose runs checkpoint resumably -> whether every checkpoint's model zip is kept.
+RESUMABLE: dict[str, bool] = {}
 
 
 def _is_checkpoint(path: str) -> bool:
@@ -35,13 +42,18 @@ def _is_checkpoint(path: str) -> bool:
         return False
 
 
-def install(algo_name: str) -> None:
-    """Patch RL Zoo's ``ExperimentManager`` for ``algo_name`` (idempotent)."""
+def install(algo_name: str, keep_models: bool = False) -> None:
+    """Patch RL Zoo's ``ExperimentManager`` so that ``algo_name``'s runs checkpoint and resume whole (idempotent).
+
+    :param algo_name: a key of RL Zoo's ``ALGOS`` (an off-policy algorithm: the checkpoints hold its replay buffer)
+    :param keep_models: keep the model zip of every checkpoint (RL Zoo's own behaviour), not only the newest two
+    """
     from rl_zoo3.exp_manager import ExperimentManager
     from stable_baselines3.common.callbacks import CheckpointCallback
 
     from sb3_iq.common.checkpoint import ResumableCheckpointCallback, load_checkpoint
 
+    RESUMABLE[algo_name] = keep_models
     if getattr(ExperimentManager, "_sb3_iq_resume_installed", False):
         return
     create_callbacks = ExperimentManager.create_callbacks
@@ -54,24 +66,31 @@ def install(algo_name: str) -> None:
         # these checkpoints count steps (num_timesteps), so they take --save-freq as it was given.
         save_freq = self.save_freq
         create_callbacks(self)
-        if self.algo != algo_name:
+        if self.algo not in RESUMABLE:
             return
         for i, callback in enumerate(self.callbacks):
             if type(callback) is CheckpointCallback:
                 self.callbacks[i] = ResumableCheckpointCallback(
-                    save_freq, callback.save_path, callback.name_prefix, verbose=callback.verbose
+                    save_freq,
+                    callback.save_path,
+                    callback.name_prefix,
+                    verbose=callback.verbose,
+                    keep_models=RESUMABLE[self.algo],
                 )
 
     @functools.wraps(load_pretrained_agent)
     def load_pretrained_agent_resumable(self: Any, hyperparams: dict[str, Any], env: Any) -> Any:
-        if self.algo != algo_name or not _is_checkpoint(self.trained_agent):
+        if self.algo not in RESUMABLE or not _is_checkpoint(self.trained_agent):
             return load_pretrained_agent(self, hyperparams, env)  # a plain model zip: RL Zoo's -i, as it is
+        from rl_zoo3.utils import ALGOS
+
         print(f"Resuming from the checkpoint {self.trained_agent}")
         kwargs = {key: value for key, value in hyperparams.items() if key not in ("policy", "policy_kwargs")}
         # No seed=: the checkpoint's seed is kept. It chose the run's demos (trajectories, jitter), which loading
         # chooses again from it, and RL Zoo's default --seed -1 draws a new one on every command.
         model = load_checkpoint(
             self.trained_agent,
+            algo_class=ALGOS[self.algo],
             env=env,
             tensorboard_log=self.tensorboard_log,
             verbose=self.verbose,

@@ -91,3 +91,50 @@ def test_checkpoint_interval_is_save_freq_steps_with_several_envs(pendulum_demo,
     run = tmp_path / "iq" / "Pendulum-v1_1"
     # steps go 2, 4, ...: the first checkpoints after 25 and 50 steps (RL Zoo's rounding would give 24 and 48)
     assert [steps for steps, _ in complete_checkpoints(run)] == [26, 50]
+
+
+SAC_PENDULUM = ("--algo", "sac", "--env", "Pendulum-v1", "-n", "300", "--seed", "0", "--eval-freq", "-1", "--save-freq", "100")
+TINY_SAC = ("-params", "learning_starts:50", "buffer_size:1000", "batch_size:16", "policy_kwargs:dict(net_arch=[16, 16])")
+
+
+def test_resumable_checkpoints_of_sac_go_on_with_their_replay_buffer(tmp_path, monkeypatch):
+    """``train --resumable-checkpoints --algo sac``: every zip kept, and ``-i`` on one goes on with its buffer."""
+    import pickle
+
+    from stable_baselines3 import SAC
+
+    from sb3_iq.zoo import resume
+
+    monkeypatch.setattr(resume, "RESUMABLE", dict(resume.RESUMABLE))  # the flag's install ends with the test
+    run_zoo("train", "--resumable-checkpoints", *SAC_PENDULUM, "-f", str(tmp_path), *TINY_SAC)
+    first = tmp_path / "sac" / "Pendulum-v1_1"
+    assert [steps for steps, _ in complete_checkpoints(first)] == [100, 200]
+
+    run_zoo(
+        "train",
+        "--resumable-checkpoints",
+        *SAC_PENDULUM,
+        "-f",
+        str(tmp_path),
+        "-i",
+        str(first / "rl_model_100_steps.zip"),
+        *TINY_SAC,
+    )
+    second = tmp_path / "sac" / "Pendulum-v1_2"
+    assert SAC.load(second / "Pendulum-v1.zip").num_timesteps == 300  # counted on from the checkpoint's 100
+    with open(second / "rl_model_replay_buffer_200_steps.pkl", "rb") as file:
+        assert pickle.load(file).pos == 200  # the checkpoint's 100 transitions and the 100 since
+
+
+def test_resumable_checkpoints_refuse_an_on_policy_algorithm(tmp_path, monkeypatch):
+    from sb3_iq.zoo import resume
+
+    monkeypatch.setattr(resume, "RESUMABLE", dict(resume.RESUMABLE))
+    with pytest.raises(SystemExit, match=r"needs an off-policy --algo .*got --algo ppo"):
+        run_zoo("train", "--resumable-checkpoints", "--algo", "ppo", "--env", "CartPole-v1", "-n", "64", "-f", str(tmp_path))
+
+
+def test_without_the_flag_sac_keeps_rl_zoo_s_own_checkpoints(tmp_path):
+    run_zoo("train", *SAC_PENDULUM, "-f", str(tmp_path), *TINY_SAC)
+    run = tmp_path / "sac" / "Pendulum-v1_1"
+    assert (run / "rl_model_100_steps.zip").is_file() and not complete_checkpoints(run)
