@@ -331,14 +331,25 @@ def _locked(path: Path) -> Iterator[None]:
 
 
 class Curve:
-    """Evaluations of the acting policy during training: ``points`` of ``(step, mean return)``."""
+    """Evaluations of the acting policy during training: ``points`` of ``(step, mean return)``.
+
+    Every point starts its episodes from the same states: the env is seeded afresh before each evaluation. Drawing new
+    initial states for each point lets the curve move with the draw as well as with the policy, where the return depends
+    on where an episode starts (on Pendulum, from hanging down costs several hundred more than from upright), and makes
+    the best point partly the luckiest draw.
+    """
+
+    #: rows from before the evaluation states were fixed lack this key (their points drew new initial states)
+    STATES = "fixed"
 
     def __init__(self, env_id: str, seed: int, episodes: int) -> None:
-        self.env = make_vec_env(env_id, n_envs=min(episodes, 10), seed=10_000 + seed)
+        self.env_seed = 10_000 + seed
+        self.env = make_vec_env(env_id, n_envs=min(episodes, 10), seed=self.env_seed)
         self.episodes = episodes
         self.points: list[tuple[int, float]] = []
 
     def __call__(self, model: Any, step: int) -> None:
+        self.env.seed(self.env_seed)  # taken up by the reset evaluate_policy starts with
         mean, _ = evaluate_policy(model, self.env, n_eval_episodes=self.episodes, deterministic=True)
         self.points.append((int(step), float(mean)))
 
@@ -619,6 +630,7 @@ def run_one(
         best_return=float(best),
         best_step=int(best_step),
         curve=curve.points,
+        curve_states=Curve.STATES,
         expert_return=expert,
         random_return=random,
         normalised_final=normalised(float(final_mean)),

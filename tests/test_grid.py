@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -109,6 +110,26 @@ def test_the_envs_the_library_defaults_are_checked_on_were_not_tuned_on(grid_mod
     assert not tuned & checked, tuned & checked
     listed = set(yaml.safe_load((REPO / "hyperparams" / "iq.yml").read_text()))
     assert not checked & listed, checked & listed
+
+
+class _ConstantPolicy:
+    """A policy that always pushes with the same torque: its return depends only on where the episodes start."""
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=False):
+        return np.full((len(obs), 1), 0.5, dtype=np.float32), None
+
+
+def test_every_point_of_a_curve_starts_from_the_same_states(grid_module):
+    # On Pendulum the return of one fixed policy moves by hundreds with the initial states: points drawing new states
+    # would move with the draw. Seeded afresh before each evaluation, the same policy scores the same at every point.
+    curve = grid_module.Curve("Pendulum-v1", 3, 10)
+    for step in (1, 2, 3):
+        curve(_ConstantPolicy(), step)
+    values = [value for _, value in curve.points]
+    assert values[0] == values[1] == values[2], values
+    other_seed = grid_module.Curve("Pendulum-v1", 4, 10)
+    other_seed(_ConstantPolicy(), 1)
+    assert other_seed.points[0][1] != values[0]  # another run's seed draws its own states
 
 
 def test_the_bc_baseline_takes_its_own_weight_decay_and_iq_learn_ignores_it(grid_module):
