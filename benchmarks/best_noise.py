@@ -47,10 +47,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--bc-steps", type=int, default=20_000, help="cloning's gradient steps (online: env steps)")
+    parser.add_argument("--env", nargs="+", default=None, help="only these envs (default: all four)")
     args = parser.parse_args()
     th.set_num_threads(1)
     cells = [cell for cell in OFFLINE if cell.split == "report" and cell.n_demos == 10]
     cells += [cell for cell in PENDULUM if cell.split == "report"]
+    cells = [cell for cell in cells if args.env is None or cell.env_id in args.env]
     print("| cell (10-episode points, one fixed policy) | points | mean | std of a point | best | mean / best |")
     print("|---|---|---|---|---|---|")
     for cell in cells:
