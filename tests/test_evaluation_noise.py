@@ -49,3 +49,23 @@ def test_best_noise_prints_a_fixed_policys_points_and_best():
     points, mean, std, best, ratio = (float(cell) for cell in line.strip("|").split("|")[1:])
     assert points == 10 and best >= mean > 0.1 and std >= 0, line
     assert ratio == pytest.approx(mean / best, abs=0.01), line
+
+
+def test_training_log_sets_the_metrics_beside_each_curve_point():
+    out = script(
+        "training_log.py",
+        "--suite",
+        "offline-report",
+        "--env",
+        "CartPole-v1",
+        "--demos",
+        "1",
+        "--budget",
+        "400",
+        "--every",
+        "200",
+    )
+    lines = [line for line in out.splitlines() if line.startswith("| 200") or line.startswith("| 400")]
+    assert len(lines) == 2, out
+    cells = lines[1].strip("|").split("|")
+    assert len(cells) == 9 and np.isfinite(float(cells[2])), lines  # the expert's reward is logged offline too

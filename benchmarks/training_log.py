@@ -1,0 +1,91 @@
+"""One IQ-Learn run of the grid again, with its training metrics beside its curve: what moves when a curve falls.
+
+The run is the grid's (same cell, settings and seed; training does not depend on the evaluations or on logging, so
+its final policy is the grid row's to the last digit, which the script checks when the row is given), with SB3's
+logger writing the ``train/`` metrics (docs/iq_learn.md, "Logged metrics") after every episode. Printed: per curve
+point (every evaluation on the same states), the return and the means of the metrics over the steps since the point
+before.
+
+    python benchmarks/training_log.py --suite online-report --env Pendulum-v1 --seed 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch as th
+from grid import (
+    CURVE_EPISODES,
+    FINAL_EPISODES,
+    SUITES,
+    Curve,
+    CurveCallback,
+    algorithm_kwargs,
+    load_demos,
+    settings_of,
+)
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.logger import configure
+
+from sb3_iq import IQLearn
+
+METRICS = ("reward_expert", "reward_agent", "q_expert", "q_agent", "value_expert", "value_agent", "chi2_loss")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--suite", default="online-report")
+    parser.add_argument("--env", default="Pendulum-v1")
+    parser.add_argument("--demos", type=int, default=None, help="the cell's number of demos, where the suite has several")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--budget", type=int, default=None, help="default: the cell's")
+    parser.add_argument("--every", type=int, default=None, help="steps between curve points (default: the cell's)")
+    parser.add_argument("--expect-final", type=float, default=None, help="the grid row's final return, to check against")
+    args = parser.parse_args()
+    th.set_num_threads(1)
+    cells = [cell for cell in SUITES[args.suite][0] if cell.env_id == args.env and args.demos in (None, cell.n_demos)]
+    if len(cells) != 1:
+        parser.error(f"--suite {args.suite} --env {args.env} --demos {args.demos} names {len(cells)} cells, not one")
+    (cell,) = cells
+    settings = settings_of(cell, {})
+    model = IQLearn(
+        "MlpPolicy",
+        cell.env_id,
+        expert_data=load_demos(cell, args.seed),
+        seed=args.seed,
+        **algorithm_kwargs("iq", settings, cell.online),
+    )
+    curve = Curve(cell.env_id, args.seed, CURVE_EPISODES)
+    with tempfile.TemporaryDirectory() as folder:
+        model.set_logger(configure(folder, ["csv"]))
+        budget, every = args.budget or cell.budget, args.every or cell.eval_every
+        model.learn(budget, callback=[CurveCallback(curve, every)], log_interval=1)
+        with open(Path(folder) / "progress.csv") as file:
+            log = [row for row in csv.DictReader(file) if row.get("train/reward_expert")]
+    final_env = make_vec_env(cell.env_id, n_envs=10, seed=20_000 + args.seed)
+    final, _ = evaluate_policy(model, final_env, n_eval_episodes=FINAL_EPISODES, deterministic=True)
+    steps = np.array([float(row["time/total_timesteps"]) for row in log])
+    print(f"{cell.env_id}, {cell.split} demos `{cell.demos}`, {cell.n_demos} demos, seed {args.seed}: final {final:.2f}")
+    if args.expect_final is not None:
+        same = "the same" if abs(final - args.expect_final) < 0.01 else "NOT the same"
+        print(f"the grid row's final: {args.expect_final:.2f} ({same})")
+    print("| steps | return | " + " | ".join(METRICS) + " |")
+    print("|---" * (len(METRICS) + 2) + "|")
+    previous = 0
+    for step, value in curve.points:
+        window = (steps > previous) & (steps <= step)
+        means = [
+            np.mean([float(log[i][f"train/{key}"]) for i in np.flatnonzero(window) if log[i].get(f"train/{key}")] or [np.nan])
+            for key in METRICS
+        ]
+        print(f"| {step:,} | {value:.0f} | " + " | ".join(f"{mean:.3f}" for mean in means) + " |")
+        previous = step
+
+
+if __name__ == "__main__":
+    main()
