@@ -463,6 +463,12 @@ def algorithm_kwargs(method: str, settings: dict[str, Any], online: bool) -> dic
     return kwargs
 
 
+def make_model(cell: Cell, method: str, settings: dict[str, Any], seed: int, demos: ExpertData) -> IQLearn:
+    """The IQ-Learn (``method="iq"``) or SQIL model of a run, untrained."""
+    algo = IQLearn if method == "iq" else SQIL
+    return algo("MlpPolicy", cell.env_id, expert_data=demos, seed=seed, **algorithm_kwargs(method, settings, cell.online))
+
+
 def train(
     cell: Cell,
     method: str,
@@ -480,17 +486,21 @@ def train(
         demos = demos.split(HOLDOUT_FRACTION, seed=seed)[0]
     if method in ("iq", "sqil"):
         algo = IQLearn if method == "iq" else SQIL
-        kwargs = algorithm_kwargs(method, settings, cell.online)
-
-        def make_model() -> IQLearn:
-            return algo("MlpPolicy", cell.env_id, expert_data=demos, seed=seed, **kwargs)
-
         callbacks: list[BaseCallback] = [CurveCallback(curve, every)]
         if selection is not None:
             callbacks.append(selection)
         if checkpointing is not None:
-            return learn_resumably(make_model, algo, cell, seed, budget, curve, callbacks, checkpointing)
-        model = make_model()
+            return learn_resumably(
+                lambda: make_model(cell, method, settings, seed, demos),
+                algo,
+                cell,
+                seed,
+                budget,
+                curve,
+                callbacks,
+                checkpointing,
+            )
+        model = make_model(cell, method, settings, seed, demos)
         model.learn(budget, callback=callbacks)
         return model
     env = make_vec_env(cell.env_id, n_envs=1)

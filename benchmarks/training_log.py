@@ -24,15 +24,13 @@ from grid import (
     SUITES,
     Curve,
     CurveCallback,
-    algorithm_kwargs,
     load_demos,
+    make_model,
     settings_of,
 )
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
-
-from sb3_iq import IQLearn
 
 METRICS = ("reward_expert", "reward_agent", "q_expert", "q_agent", "value_expert", "value_agent", "chi2_loss")
 
@@ -53,13 +51,7 @@ def main() -> None:
         parser.error(f"--suite {args.suite} --env {args.env} --demos {args.demos} names {len(cells)} cells, not one")
     (cell,) = cells
     settings = settings_of(cell, {})
-    model = IQLearn(
-        "MlpPolicy",
-        cell.env_id,
-        expert_data=load_demos(cell, args.seed),
-        seed=args.seed,
-        **algorithm_kwargs("iq", settings, cell.online),
-    )
+    model = make_model(cell, "iq", settings, args.seed, load_demos(cell, args.seed))
     curve = Curve(cell.env_id, args.seed, CURVE_EPISODES)
     with tempfile.TemporaryDirectory() as folder:
         model.set_logger(configure(folder, ["csv"]))
