@@ -463,6 +463,13 @@ def algorithm_kwargs(method: str, settings: dict[str, Any], online: bool) -> dic
     return kwargs
 
 
+def final_score(cell: Cell, model: Any, seed: int, episodes: int = FINAL_EPISODES) -> tuple[float, float]:
+    """Mean and standard deviation of the final policy's return, on the episodes every method's run of a seed meets."""
+    final_env = make_vec_env(cell.env_id, n_envs=10, seed=20_000 + seed)
+    mean, std = evaluate_policy(model, final_env, n_eval_episodes=episodes, deterministic=True)
+    return float(mean), float(std)
+
+
 def make_model(cell: Cell, method: str, settings: dict[str, Any], seed: int, demos: ExpertData) -> IQLearn:
     """The IQ-Learn (``method="iq"``) or SQIL model of a run, untrained."""
     algo = IQLearn if method == "iq" else SQIL
@@ -595,9 +602,8 @@ def run_one(
         model.save(Path(save_models) / f"{cell.demos}_{cell.n_demos}_{method}_{variant}_seed{seed}.zip")
     if not curve.points or curve.points[-1][0] != budget:
         curve(model, budget)
-    final_env = make_vec_env(cell.env_id, n_envs=10, seed=20_000 + seed)
     episodes = 2 if quick else FINAL_EPISODES
-    final_mean, final_std = evaluate_policy(model, final_env, n_eval_episodes=episodes, deterministic=True)
+    final_mean, final_std = final_score(cell, model, seed, episodes)
     expert, random = expert_return(cell), random_returns(cell.env_id)
     best_step, best = max(curve.points, key=lambda point: point[1])
 

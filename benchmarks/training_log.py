@@ -20,16 +20,14 @@ import numpy as np
 import torch as th
 from grid import (
     CURVE_EPISODES,
-    FINAL_EPISODES,
     SUITES,
     Curve,
     CurveCallback,
+    final_score,
     load_demos,
     make_model,
     settings_of,
 )
-from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
 
 METRICS = ("reward_expert", "reward_agent", "q_expert", "q_agent", "value_expert", "value_agent", "chi2_loss")
@@ -59,8 +57,7 @@ def main() -> None:
         model.learn(budget, callback=[CurveCallback(curve, every)], log_interval=1)
         with open(Path(folder) / "progress.csv") as file:
             log = [row for row in csv.DictReader(file) if row.get("train/reward_expert")]
-    final_env = make_vec_env(cell.env_id, n_envs=10, seed=20_000 + args.seed)
-    final, _ = evaluate_policy(model, final_env, n_eval_episodes=FINAL_EPISODES, deterministic=True)
+    final, _ = final_score(cell, model, args.seed)
     steps = np.array([float(row["time/total_timesteps"]) for row in log])
     print(f"{cell.env_id}, {cell.split} demos `{cell.demos}`, {cell.n_demos} demos, seed {args.seed}: final {final:.2f}")
     if args.expect_final is not None:

@@ -1,4 +1,5 @@
-"""The two scripts that measure the noise of evaluations along a curve (benchmarks/curve_states.py, best_noise.py)."""
+"""The scripts that look behind a curve: its evaluation states (curve_states.py), its noise (best_noise.py), its metrics
+(training_log.py)."""
 
 from __future__ import annotations
 
