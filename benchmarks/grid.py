@@ -194,6 +194,8 @@ UNLISTED = [
         ("Reacher-v5", 50_000),
         # episodes of up to 1000 steps (the expert lands in about 350): twice the others' budget, set before any run
         ("LunarLanderContinuous-v3", 100_000),
+        # 100-step episodes, a fixed goal; added later, its cells, seeds and budget set before its expert was trained
+        ("Pusher-v5", 50_000),
     )
     for n in (1, 3)
 ]

@@ -115,6 +115,7 @@ EXPERTS: dict[str, ExpertSpec] = {
     "LunarLanderContinuous-v3": ExpertSpec(algo="ppo", n_episodes=50),
     "MountainCarContinuous-v0": ExpertSpec(algo="sac", n_episodes=50),
     "Reacher-v5": ExpertSpec(algo="sac", n_episodes=50, conf_file="hyperparams/experts/sac.yml"),
+    "Pusher-v5": ExpertSpec(algo="sac", n_episodes=50, conf_file="hyperparams/experts/sac.yml", save_freq=50_000),
     # A continuous env with terminations (the pole falls) for choosing the SAC-style variant's defaults: the library
     # defaults are tuned on it, so it is not one of the envs they are checked on.
     "InvertedPendulum-v5": ExpertSpec(algo="sac", n_episodes=25, conf_file="hyperparams/experts/sac.yml"),

@@ -36,3 +36,10 @@ InvertedPendulum-v5:
   n_timesteps: !!float 2e4
   policy: 'MlpPolicy'
   learning_starts: 1000
+
+# Not in RL Zoo's sac.yml: SAC's MuJoCo settings with a budget that fits a working session on this machine (episodes
+# are 100 steps long; the arm pushes the object to a fixed goal).
+Pusher-v5:
+  n_timesteps: !!float 2e5
+  policy: 'MlpPolicy'
+  learning_starts: 10000
