@@ -413,11 +413,11 @@ Notes:
   about 95 minutes here) scored, over 5 deterministic episodes: 3076 at 50k steps, 5638 at 100k, 6285 at 150k, 7315
   at 200k, 7561 at 250k; its file, recorded from the 300k model, averages 8218 +- 92. The spec of a second Walker2d
   expert is in the script, but it was not trained: the CPU went to the benchmarks.
-- `InvertedDoublePendulum-v5`, `MountainCarContinuous-v0`, `Reacher-v5` and `LunarLanderContinuous-v3` are envs
-  that `hyperparams/iq.yml` does not list, for checking the library's defaults where no setting was chosen. Reacher's
-  episodes are 50 steps long, so one demo is 50 transitions. The LunarLanderContinuous expert is PPO (1M steps over 16
-  envs in about 8 minutes here) rather than SAC (5e5 steps with 400 x 300 networks, hours on this CPU); its
-  deterministic episodes land in 356 steps on average.
+- `InvertedDoublePendulum-v5`, `MountainCarContinuous-v0`, `Reacher-v5`, `LunarLanderContinuous-v3` and `Pusher-v5`
+  are envs that `hyperparams/iq.yml` does not list, for checking the library's defaults where no setting was chosen.
+  Reacher's episodes are 50 steps long, so one demo is 50 transitions; Pusher's are 100. The LunarLanderContinuous
+  expert is PPO (1M steps over 16 envs in about 8 minutes here) rather than SAC (5e5 steps with 400 x 300 networks,
+  hours on this CPU); its deterministic episodes land in 356 steps on average.
 - `InvertedPendulum-v5` (SAC, 20k steps, 1000 on every recorded episode) is where the continuous variant's library
   defaults are chosen: an env whose episodes end when the pole falls. Being tuned on, it is not one of the envs the
   defaults are checked on.

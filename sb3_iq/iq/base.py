@@ -226,6 +226,10 @@ class IQLearn(OffPolicyAlgorithm):
     :param averaged_policy_tau: act (``predict``) with a Polyak average of the policy's weights (the Q-network for
         discrete actions, the actor for continuous ones), updated with this coefficient after every gradient step;
         None: act with the trained network itself
+    :param policy_delay: continuous actions: update the actor (and a learned temperature) once every
+        this many critic updates, TD3's delayed policy update (Fujimoto et al., 2018): the actor climbs a critic that
+        has had more steps to correct what the actor last exploited. 1: the actor steps with every critic step, as
+        SAC and the authors do
     :param actor_bc_weight: continuous actions: add behavioural cloning of the demos' actions to the actor's step, in
         TD3+BC's form (Fujimoto and Gu, 2021): the SAC actor loss over the batch's mean |Q| plus this weight times the
         mean squared error between the actor's deterministic action and the demo's, in the demo states of the batch
@@ -334,6 +338,7 @@ class IQLearn(OffPolicyAlgorithm):
         target_clip: float | str | None = None,
         absorbing_chi2_weight: float = 1.0,
         averaged_policy_tau: float | None = None,
+        policy_delay: int = 1,
         actor_bc_weight: float = 0.0,
         state_only_expert_term: str = "auto",
         offline_warmup_steps: int = 0,
@@ -412,6 +417,7 @@ class IQLearn(OffPolicyAlgorithm):
         self.target_clip = resolve_target_clip(target_clip, defaults.get("target_clip"), divergence)
         self.absorbing_chi2_weight = absorbing_chi2_weight
         self.averaged_policy_tau = averaged_policy_tau
+        self.policy_delay = policy_delay
         self.actor_bc_weight = actor_bc_weight
         self.state_only_expert_term = state_only_expert_term
         self.offline_warmup_steps = offline_warmup_steps

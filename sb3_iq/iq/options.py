@@ -113,6 +113,14 @@ def check_options(model: IQLearn) -> None:
         )
     if model.averaged_policy_tau is not None and not 0 < float(model.averaged_policy_tau) <= 1:
         raise ValueError(f"averaged_policy_tau must be in (0, 1] or None, got {model.averaged_policy_tau!r}")
+    delay = model.policy_delay
+    if isinstance(delay, bool) or not isinstance(delay, (int, np.integer)) or delay < 1:
+        raise ValueError(f"policy_delay must be an integer >= 1, got {delay!r}")
+    if delay != 1 and not isinstance(model.action_space, spaces.Box):
+        raise ValueError(
+            f"policy_delay={delay!r} delays the actor's updates of the continuous (SAC-style) variant; with "
+            f"{type(model.action_space).__name__} actions there is no actor: the policy is softmax(Q / alpha)"
+        )
     weight = model.actor_bc_weight
     if isinstance(weight, bool) or not isinstance(weight, (int, float)) or not weight >= 0 or not np.isfinite(weight):
         raise ValueError(f"actor_bc_weight must be a number >= 0, got {weight!r}")

@@ -172,8 +172,12 @@ class IQLearnSAC(IQLearn):
                 )
             else:
                 actor_loss = (temperature * log_prob_s - q_pi_min).mean()
-            terms["actor_loss"] = actor_loss
-            if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
+            # TD3's delayed policy update: the actor (and a learned temperature) steps on every policy_delay-th update
+            # only; the critic on all of them.
+            update_actor = (self._n_updates + gradient_step) % getattr(self, "policy_delay", 1) == 0
+            if update_actor:
+                terms["actor_loss"] = actor_loss
+            if update_actor and self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
                 terms["ent_coef_loss"] = losses.temperature_loss(self.log_ent_coef, log_prob_s, float(self.target_entropy))
             terms["ent_coef"] = temperature
             terms.update(labelling_terms)
@@ -181,14 +185,17 @@ class IQLearnSAC(IQLearn):
 
             # One forward, two backward passes restricted to each network's parameters: the critic's loss
             # does not move the actor and the actor's loss does not move the critic.
-            critic_grads = th.autograd.grad(critic_loss, critic_params, retain_graph=True, allow_unused=True)
-            actor_grads = th.autograd.grad(actor_loss, actor_params, allow_unused=True)
+            # Both gradients before either step: the actor's loss goes through the critic's parameters.
+            critic_grads = th.autograd.grad(critic_loss, critic_params, retain_graph=update_actor, allow_unused=True)
             for param, grad in zip(critic_params, critic_grads, strict=True):
                 param.grad = grad
-            for param, grad in zip(actor_params, actor_grads, strict=True):
-                param.grad = grad
+            if update_actor:
+                actor_grads = th.autograd.grad(actor_loss, actor_params, allow_unused=True)
+                for param, grad in zip(actor_params, actor_grads, strict=True):
+                    param.grad = grad
             self.critic.optimizer.step()
-            self.actor.optimizer.step()
+            if update_actor:
+                self.actor.optimizer.step()
             if "ent_coef_loss" in terms:
                 assert self.ent_coef_optimizer is not None
                 self.ent_coef_optimizer.zero_grad()
@@ -198,6 +205,7 @@ class IQLearnSAC(IQLearn):
             if self.use_target_network and (self._n_updates + gradient_step + 1) % self.target_update_interval == 0:
                 polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
                 polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+            # the average after every update, as without a delay: it averages over the same span of training
             if self.policy.actor_average is not None:
                 assert self.averaged_policy_tau is not None
                 polyak_update(self.actor.parameters(), self.policy.actor_average.parameters(), self.averaged_policy_tau)

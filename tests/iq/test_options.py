@@ -657,3 +657,50 @@ def test_expert_obs_noise_is_checked(cartpole_demos):
             "MultiInputPolicy", None, observation_space=dict_space, action_space=gym.spaces.Discrete(2), online=False,
             expert_obs_noise=0.1, _init_setup_model=False,
         )  # fmt: skip
+
+
+def test_policy_delay_steps_the_actor_on_every_kth_update_only_and_is_saved(tmp_path, pendulum_demos):
+    kwargs = dict(policy_kwargs=TINY, learning_starts=20, batch_size=16, gradient_steps=3, averaged_policy_tau=0.5, seed=0)
+    model = IQLearn("MlpPolicy", "Pendulum-v1", expert_data=pendulum_demos, policy_delay=2, **kwargs)
+    steps = {"actor": 0, "critic": 0}
+
+    def counting(name: str, step):
+        def wrapped(*args, **kw):
+            steps[name] += 1
+            return step(*args, **kw)
+
+        return wrapped
+
+    model.actor.optimizer.step = counting("actor", model.actor.optimizer.step)
+    model.critic.optimizer.step = counting("critic", model.critic.optimizer.step)
+    model.learn(30)
+    # updates 0, 2, 4, ... of the run move the actor: half of them, rounded up
+    assert steps["critic"] == model._n_updates > 0
+    assert steps["actor"] == (model._n_updates + 1) // 2
+    # an odd update leaves the actor alone; the average still moves towards it, as after every update
+    average_before = [p.detach().clone() for p in model.policy.actor_average.parameters()]
+    actor_before = [p.detach().clone() for p in model.actor.parameters()]
+    model._n_updates = 1
+    model.train(gradient_steps=1, batch_size=16)
+    assert all(th.equal(a, b) for a, b in zip(actor_before, model.actor.parameters()))
+    assert not all(th.equal(a, b) for a, b in zip(average_before, model.policy.actor_average.parameters()))
+    model.save(tmp_path / "delayed.zip")
+    assert IQLearn.load(tmp_path / "delayed.zip").policy_delay == 2
+
+
+def test_without_policy_delay_the_actor_steps_with_every_critic_step(pendulum_demos):
+    model = IQLearn("MlpPolicy", "Pendulum-v1", expert_data=pendulum_demos, policy_kwargs=TINY, learning_starts=20, batch_size=16)
+    assert model.policy_delay == 1
+    steps = []
+    step = model.actor.optimizer.step
+    model.actor.optimizer.step = lambda *args, **kw: steps.append(1) or step(*args, **kw)
+    model.learn(30)
+    assert len(steps) == model._n_updates > 0
+
+
+def test_policy_delay_is_checked(cartpole_demos, pendulum_demos):
+    for bad in (0, -1, True, 1.5, "2"):
+        with pytest.raises(ValueError, match=re.escape(f"policy_delay must be an integer >= 1, got {bad!r}")):
+            IQLearn("MlpPolicy", "Pendulum-v1", expert_data=pendulum_demos, policy_delay=bad)
+    with pytest.raises(ValueError, match="with Discrete actions there is no actor"):
+        IQLearn("MlpPolicy", "CartPole-v1", expert_data=cartpole_demos, policy_delay=2)
