@@ -57,8 +57,10 @@ def roll_out(model, env_id: str, env_seed: int, episodes: int) -> Episodes:
         actions, _ = model.predict(obs, deterministic=True)
         next_obs, rewards, dones, infos = env.step(actions)
         # at the end of an episode the VecEnv has reset already: the true next state is in the info
-        true_next = np.array([info["terminal_observation"] if done else o for o, done, info in zip(next_obs, dones, infos)])
-        if any(info.get("TimeLimit.truncated") is False and done for done, info in zip(dones, infos)):
+        true_next = np.array(
+            [info["terminal_observation"] if done else o for o, done, info in zip(next_obs, dones, infos, strict=True)]
+        )
+        if any(info.get("TimeLimit.truncated") is False and done for done, info in zip(dones, infos, strict=True)):
             raise ValueError(f"{env_id}: an episode terminated; per_state.py needs episodes of one length")
         steps.append((obs, actions, true_next, rewards))
         obs = next_obs

@@ -1,5 +1,5 @@
 """The scripts that look behind a curve: its evaluation states (curve_states.py), its noise (best_noise.py), its metrics
-(training_log.py)."""
+(training_log.py), its episodes state by state (per_state.py)."""
 
 from __future__ import annotations
 
@@ -70,3 +70,28 @@ def test_training_log_sets_the_metrics_beside_each_curve_point():
     assert len(lines) == 2, out
     cells = lines[1].strip("|").split("|")
     assert len(cells) == 9 and np.isfinite(float(cells[2])), lines  # the expert's reward is logged offline too
+
+
+class _ConstantTorque:
+    """A policy that always pushes with the same torque: its return depends only on where the episodes start."""
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=False):
+        return np.full((len(obs), 1), 0.5, dtype=np.float32), None
+
+
+def test_per_state_rolls_out_from_the_curves_own_states(monkeypatch: pytest.MonkeyPatch):
+    monkeypatch.syspath_prepend(str(REPO / "benchmarks"))
+    import grid
+    import per_state
+
+    curve = grid.Curve("Pendulum-v1", 3, 10)
+    curve(_ConstantTorque(), 0)
+    episodes = per_state.roll_out(_ConstantTorque(), "Pendulum-v1", curve.env_seed, 10)
+    assert episodes.obs.shape == (10, 200, 3) and episodes.actions.shape == (10, 200, 1)
+    # the same 10 starts as the curve's point: the same mean return, episode by episode summed
+    assert episodes.returns.mean() == pytest.approx(curve.points[0][1], rel=1e-6)
+    assert len(set(np.round(episodes.obs[:, 0, 2], 6))) == 10  # ten different initial states
+    # each transition's next state is the following one's state, also at the end (the true last observation)
+    np.testing.assert_allclose(episodes.next_obs[:, :-1], episodes.obs[:, 1:])
+    angle, velocity, torque, upright = per_state.pendulum_behaviour(episodes)
+    assert torque == pytest.approx(0.5) and 0 <= upright <= 1 and angle > 0 and velocity > 0

@@ -682,14 +682,15 @@ def test_policy_delay_steps_the_actor_on_every_kth_update_only_and_is_saved(tmp_
     actor_before = [p.detach().clone() for p in model.actor.parameters()]
     model._n_updates = 1
     model.train(gradient_steps=1, batch_size=16)
-    assert all(th.equal(a, b) for a, b in zip(actor_before, model.actor.parameters()))
-    assert not all(th.equal(a, b) for a, b in zip(average_before, model.policy.actor_average.parameters()))
+    assert all(th.equal(a, b) for a, b in zip(actor_before, model.actor.parameters(), strict=True))
+    assert not all(th.equal(a, b) for a, b in zip(average_before, model.policy.actor_average.parameters(), strict=True))
     model.save(tmp_path / "delayed.zip")
     assert IQLearn.load(tmp_path / "delayed.zip").policy_delay == 2
 
 
 def test_without_policy_delay_the_actor_steps_with_every_critic_step(pendulum_demos):
-    model = IQLearn("MlpPolicy", "Pendulum-v1", expert_data=pendulum_demos, policy_kwargs=TINY, learning_starts=20, batch_size=16)
+    kwargs = dict(policy_kwargs=TINY, learning_starts=20, batch_size=16)
+    model = IQLearn("MlpPolicy", "Pendulum-v1", expert_data=pendulum_demos, **kwargs)
     assert model.policy_delay == 1
     steps = []
     step = model.actor.optimizer.step
