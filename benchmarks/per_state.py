@@ -18,16 +18,16 @@ learned from. Printed:
 
 from __future__ import annotations
 
-import argparse
 import copy
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch as th
-from grid import CURVE_EPISODES, SUITES, Curve, CurveCallback, final_score, load_demos, make_model, settings_of
+from grid import CURVE_EPISODES, Curve, CurveCallback, final_score, load_demos, make_model, settings_of
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
+from training_log import named_cell, print_final, rerun_parser
 
 
 @dataclass
@@ -105,20 +105,11 @@ def pendulum_behaviour(episodes: Episodes) -> tuple[float, float, float, float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--suite", default="online-report")
-    parser.add_argument("--env", default="Pendulum-v1")
-    parser.add_argument("--demos", type=int, default=None, help="the cell's number of demos, where the suite has several")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--budget", type=int, default=None, help="default: the cell's")
-    parser.add_argument("--expect-final", type=float, default=None, help="the grid row's final return, to check against")
+    parser = rerun_parser(__doc__)
     parser.add_argument("--save", default=None, help="an .npz file for every point's episodes (obs, actions, rewards)")
     args = parser.parse_args()
     th.set_num_threads(1)
-    cells = [cell for cell in SUITES[args.suite][0] if cell.env_id == args.env and args.demos in (None, cell.n_demos)]
-    if len(cells) != 1:
-        parser.error(f"--suite {args.suite} --env {args.env} --demos {args.demos} names {len(cells)} cells, not one")
-    (cell,) = cells
+    cell = named_cell(parser, args)
     if not cell.online:
         parser.error("per_state.py follows online runs (a policy acting in the env along training)")
     demos = load_demos(cell, args.seed)
@@ -127,10 +118,7 @@ def main() -> None:
     keep = KeepCallback(cell.env_id, curve.env_seed, cell.eval_every)
     model.learn(args.budget or cell.budget, callback=[CurveCallback(curve, cell.eval_every), keep])
     final, _ = final_score(cell, model, args.seed)
-    print(f"{cell.env_id}, {cell.split} demos `{cell.demos}`, {cell.n_demos} demos, seed {args.seed}: final {final:.2f}")
-    if args.expect_final is not None:
-        same = "the same" if abs(final - args.expect_final) < 0.005 else "NOT the same"
-        print(f"the grid row's final: {args.expect_final:.2f} ({same})")
+    print_final(cell, args.seed, final, args.expect_final)
 
     steps = [step for step, _, _ in keep.points]
     if args.save:
