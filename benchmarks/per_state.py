@@ -104,6 +104,15 @@ def pendulum_behaviour(episodes: Episodes) -> tuple[float, float, float, float]:
     return float(angle.mean()), float(np.abs(obs[..., 2]).mean()), float(np.abs(actions).mean()), float((angle < 0.1).mean())
 
 
+def pusher_behaviour(episodes: Episodes) -> tuple[float, float, float, float]:
+    """Over Pusher episodes (from the states reached, ``next_obs``): the object's mean and last distance to the goal,
+    the fingertip's mean distance to the object, and the mean squared action (the control cost / 0.1)."""
+    tip, puck, goal = episodes.next_obs[..., 14:17], episodes.next_obs[..., 17:20], episodes.next_obs[..., 20:23]
+    to_goal, to_puck = np.linalg.norm(puck - goal, axis=-1), np.linalg.norm(puck - tip, axis=-1)
+    control = np.square(episodes.actions).sum(axis=-1)
+    return float(to_goal.mean()), float(to_goal[:, -1].mean()), float(to_puck.mean()), float(control.mean())
+
+
 def main() -> None:
     parser = rerun_parser(__doc__)
     parser.add_argument("--save", default=None, help="an .npz file for every point's episodes (obs, actions, rewards)")
@@ -142,6 +151,17 @@ def main() -> None:
         for (step, episodes, _), value in zip(keep.points, returns.mean(axis=1), strict=True):
             angle, velocity, torque, upright = pendulum_behaviour(episodes)
             print(f"| {step // 1000}k | {value:.0f} | {angle:.3f} | {velocity:.3f} | {torque:.3f} | {upright:.2f} |")
+
+    if cell.env_id == "Pusher-v5":
+        print("\nWhat the arm does, mean over the curve's states (distances in metres)")
+        print(
+            "| steps | return | object to goal, mean | object to goal, last step | fingertip to object, mean"
+            " | sum of squared actions |"
+        )
+        print("|---|---|---|---|---|---|")
+        for (step, episodes, _), value in zip(keep.points, returns.mean(axis=1), strict=True):
+            to_goal, last, to_puck, control = pusher_behaviour(episodes)
+            print(f"| {step // 1000}k | {value:.1f} | {to_goal:.3f} | {last:.3f} | {to_puck:.3f} | {control:.3f} |")
 
     best = int(np.argmax(returns.mean(axis=1)))
     print("\nMean implicit reward per step of each point's episodes, by the critic (and actor, for V(s')) of a point")

@@ -95,3 +95,17 @@ def test_per_state_rolls_out_from_the_curves_own_states(monkeypatch: pytest.Monk
     np.testing.assert_allclose(episodes.next_obs[:, :-1], episodes.obs[:, 1:])
     angle, velocity, torque, upright = per_state.pendulum_behaviour(episodes)
     assert torque == pytest.approx(0.5) and 0 <= upright <= 1 and angle > 0 and velocity > 0
+
+
+def test_pusher_behaviour_reads_the_arm_object_and_goal_from_the_observation(monkeypatch: pytest.MonkeyPatch):
+    monkeypatch.syspath_prepend(str(REPO / "benchmarks"))
+    import per_state
+
+    next_obs = np.zeros((1, 2, 23), dtype=np.float32)
+    next_obs[0, :, 14:17] = [[0.0, 0.0, 0.0], [0.3, 0.0, 0.0]]  # fingertip
+    next_obs[0, :, 17:20] = [[0.3, 0.4, 0.0], [0.3, 0.0, 0.0]]  # object: 0.5 from the tip, then at it
+    next_obs[0, :, 20:23] = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]  # goal at the origin: 0.5, then 0.3 from the object
+    actions = np.array([[[1.0] * 7, [0.0] * 7]], dtype=np.float32)
+    episodes = per_state.Episodes(next_obs, actions, next_obs, np.zeros((1, 2)))
+    to_goal, last, to_puck, control = per_state.pusher_behaviour(episodes)
+    assert (to_goal, last, to_puck, control) == pytest.approx((0.4, 0.3, 0.25, 3.5))
