@@ -106,7 +106,8 @@ def pendulum_behaviour(episodes: Episodes) -> tuple[float, float, float, float]:
 
 def pusher_behaviour(episodes: Episodes) -> tuple[float, float, float, float]:
     """Over Pusher episodes (from the states reached, ``next_obs``): the object's mean and last distance to the goal,
-    the fingertip's mean distance to the object, and the mean squared action (the control cost / 0.1)."""
+    the fingertip's mean distance to the object, and the sum of squared actions per step, averaged over the steps (the
+    control cost is -0.1 times it)."""
     tip, puck, goal = episodes.next_obs[..., 14:17], episodes.next_obs[..., 17:20], episodes.next_obs[..., 20:23]
     to_goal, to_puck = np.linalg.norm(puck - goal, axis=-1), np.linalg.norm(puck - tip, axis=-1)
     control = np.square(episodes.actions).sum(axis=-1)
